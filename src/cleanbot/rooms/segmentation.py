@@ -119,7 +119,8 @@ class SegmentationParams:
         Largest elongation (area over the square of the widest inscribed disc's diameter)
         of the room split off.
     mouth_min_corridor_elongation : float
-        Smallest elongation of what remains (a corridor).
+        Smallest elongation of what remains (a corridor; an L- or T-shaped junction piece of
+        a corridor is less elongated than a straight one).
     mouth_aligned_ends : int
         How many ends of a mouth line must continue an edge of the outline (0..2); at least
         one of them must be a wall.
@@ -142,9 +143,9 @@ class SegmentationParams:
     jamb_max_width: float = 3.0
     mouth_max_width: float = 8.0
     mouth_min_room_area: float = 4.0
-    mouth_min_solidity: float = 0.85
+    mouth_min_solidity: float = 0.9
     mouth_max_room_elongation: float = 3.0
-    mouth_min_corridor_elongation: float = 3.5
+    mouth_min_corridor_elongation: float = 2.8
     mouth_aligned_ends: int = 2
     mouth_min_depth: float = 0.6
 
@@ -608,7 +609,9 @@ def _split_mouths(labels: np.ndarray, resolution: float, params: SegmentationPar
         ring = label_outline(sub)
         if len(ring) < 5:
             continue
-        border = _near(other, ring[:, ::-1])
+        # only the cells touching a corner: across a wall one or two cells thin, the segment
+        # on its far side is no border of this one
+        border = _near(other, ring[:, ::-1], reach=0)
         plain = shapely.Polygon(ring[:, ::-1]).simplify(1.5, preserve_topology=True)
         versions = [_simplified(ring[:, ::-1], border)]
         if plain.geom_type == "Polygon" and plain.is_valid:
@@ -633,8 +636,8 @@ def _split_mouths(labels: np.ndarray, resolution: float, params: SegmentationPar
             wall_a = on_wall.copy()
             wall_b = on_wall.copy()
             for f in (0.25, 0.5, 0.75):
-                wall_a &= ~_near(other, xy - f * a)
-                wall_b &= ~_near(other, xy + f * b)
+                wall_a &= ~_near(other, xy - f * a, reach=0)
+                wall_b &= ~_near(other, xy + f * b, reach=0)
             reflex = np.flatnonzero(((cross < 0 if ccw else cross > 0) | junction) & on_wall)
             inner = poly.buffer(-0.25)
             for ii, i in enumerate(reflex):
