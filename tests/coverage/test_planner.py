@@ -178,3 +178,15 @@ def test_zone_object_and_mask_give_the_same_plan():
     a = plan_coverage(grid, z, ROBOT, start=Pose2D(0.4, 0.4))
     b = plan_coverage(grid, zone_mask(z, grid), ROBOT, start=Pose2D(0.4, 0.4))
     assert np.allclose(a.route, b.route)
+
+
+def test_a_lone_leg_is_driven_round_but_a_dense_cluster_of_legs_is_swept_round_as_a_cell():
+    leg = [(1.95, 1.45, 2.05, 1.55)]
+    # 4 x 3 legs 0.25 m apart: the robot cannot pass between them
+    cluster = [(1.6 + 0.25 * i, 1.1 + 0.25 * j, 1.7 + 0.25 * i, 1.2 + 0.25 * j)
+               for i in range(4) for j in range(3)]
+    for blocks, cells in ((leg, 1), (cluster, 4)):
+        grid = room_grid(4.0, 3.0, blocks)
+        plan = plan_coverage(grid, whole(grid), ROBOT)
+        assert plan.n_cells == cells
+        assert plan_figures(plan, grid, ROBOT.cleaning_width)["coverage"] >= 0.97

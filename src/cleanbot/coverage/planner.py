@@ -65,7 +65,10 @@ class CoverageParams:
         its normal, 0, 90°, 45° and 135°.
     turn_cost : m of driving one turn is worth when comparing sweep angles.
     small_obstacle_area : m²; obstacles inside the zone up to this size (table and chair
-        legs, a small chair) do not split the sweep into cells: lanes drive round them.
+        legs, a small chair) do not split the sweep into cells: lanes drive round them...
+    small_hole_area : m²; ...as long as the part of the floor they close to the robot's
+        centre, together with the small obstacles too close to them to pass between, is at
+        most this large (a desk among its chairs is one obstacle to sweep round as a cell).
     edge_min_gain : m² of area the lanes missed that a loop of the edge pass must clean
         per metre of its length to be driven (0: drive every loop).
     min_narrow_area : m²; smaller left-over pieces (room corners) are not reported.
@@ -79,13 +82,15 @@ class CoverageParams:
     angles: tuple[float, ...] | None = None
     turn_cost: float = 0.5
     small_obstacle_area: float = 0.2
+    small_hole_area: float = 1.0
     edge_min_gain: float = 0.02
     min_narrow_area: float = 0.02
     astar: AStarParams = field(default_factory=AStarParams)
 
     def __post_init__(self) -> None:
         for name in ("overlap", "edge_overlap", "clearance_margin", "turn_cost",
-                     "small_obstacle_area", "edge_min_gain", "min_narrow_area"):
+                     "small_obstacle_area", "small_hole_area", "edge_min_gain",
+                     "min_narrow_area"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0.0):
                 raise ConfigError(f"coverage {name} must be a finite number >= 0, got {v}")
@@ -573,8 +578,20 @@ def _without_small_obstacles(regions: CoverageRegions, plan_mask: np.ndarray, ra
     small[border] = False
     if not small.any():
         return plan_mask
-    free = regions.free | small[labels]
     from cleanbot.coverage.regions import clearance_field
+
+    # small obstacles nearer each other than the robot can pass are one obstacle: keep
+    # them in only when the floor they close to the robot's centre is large
+    near = clearance_field(~small[labels], res) < radius + params.clearance_margin
+    groups, n_groups = ndimage.label(near, structure=np.ones((3, 3), bool))
+    hole = np.bincount(groups.ravel(), minlength=n_groups + 1) * res**2
+    hole[0] = np.inf
+    big_group = np.unique(groups[(hole[groups] > params.small_hole_area) & (labels > 0)])
+    small[np.unique(labels[np.isin(groups, big_group) & (labels > 0)])] = False
+    small[0] = False
+    if not small.any():
+        return plan_mask
+    free = regions.free | small[labels]
 
     big = clearance_field(free, res) >= radius + params.clearance_margin
     lab, _ = ndimage.label(big, structure=np.ones((3, 3), bool))
