@@ -141,3 +141,42 @@ def test_params_validation():
         ScanMatcherParams(min_score=1.0)
     with pytest.raises(ConfigError):
         MotionFilterParams(min_translation=-0.1)
+
+
+def _objective(grid, pts, x, mu, om, point_sigma):
+    d = np.asarray(x, float) - mu
+    d[2] = (d[2] + math.pi) % (2 * math.pi) - math.pi
+    c, s = math.cos(x[2]), math.sin(x[2])
+    u = (x[0] + c * pts[:, 0] - s * pts[:, 1] - grid.origin_x) / grid.resolution - 0.5
+    v = (x[1] + s * pts[:, 0] + c * pts[:, 1] - grid.origin_y) / grid.resolution - 0.5
+    from cleanbot.slam.scan_matching import _bicubic
+
+    like = np.array([_bicubic(grid.data, a, b)[0] for a, b in zip(u, v, strict=True)])
+    return float(((1.0 - like) ** 2).sum() / point_sigma**2 + d @ om @ d)
+
+
+@settings(max_examples=15, deadline=None, derandomize=True)
+@given(dx=st.floats(-0.06, 0.06), dy=st.floats(-0.06, 0.06), dth=st.floats(-0.04, 0.04))
+def test_refinement_lowers_the_objective_and_returns_its_value(room_grid, dx, dy, dth):
+    rng = np.random.default_rng(5)
+    scan = cast_scan(room_segments(), REF_POSE, noise=0.005, rng=rng)
+    pts = scan_to_points(scan, 10.0)
+    m = ScanMatcher()
+    start = REF_POSE + np.array([dx, dy, dth])
+    om = np.diag([100.0, 100.0, 400.0])
+    x, score, hm, cost = m._refine(room_grid, pts, start, start, om)
+    sigma = m.params.point_sigma
+    assert cost == pytest.approx(_objective(room_grid, pts, x, start, om, sigma), rel=1e-9)
+    assert cost <= _objective(room_grid, pts, start, start, om, sigma) + 1e-12
+    assert np.hypot(*(x[:2] - REF_POSE[:2])) < 0.02 and abs(x[2] - REF_POSE[2]) < 0.01
+    assert score == pytest.approx(room_grid.score(x, pts), rel=1e-9)
+    assert np.allclose(hm, hm.T) and np.all(np.linalg.eigvalsh(hm) > 0)
+
+
+def test_refinement_with_a_dominant_prior_stays_at_its_mean(room_grid):
+    pts = scan_to_points(cast_scan(room_segments(), REF_POSE, noise=0.0,
+                                   rng=np.random.default_rng(0)), 10.0)
+    mu = REF_POSE + np.array([0.05, -0.04, 0.02])
+    x, _, _ = ScanMatcher().refine(room_grid, pts, REF_POSE, prior_mean=mu,
+                                   prior_information=np.eye(3) * 1e12)
+    assert np.allclose(x, mu, atol=1e-5)

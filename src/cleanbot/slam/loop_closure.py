@@ -205,19 +205,18 @@ class LoopCloser:
     def candidates(self, node_id: int, poses: np.ndarray, travel: np.ndarray) -> list[Submap]:
         """Finished submaps near node ``node_id`` and far enough back along the path."""
         p = self.params
-        here = poses[node_id, :2]
-        found = []
-        for sm in self.submaps:
-            if not sm.finished:
-                continue
-            ids = np.asarray(sm.node_ids)
-            if travel[node_id] - travel[ids].max() < p.min_chain_distance:
-                continue
-            d = float(np.min(np.hypot(*(poses[ids, :2] - here).T)))
-            if d <= p.search_radius:
-                found.append((d, sm))
-        found.sort(key=lambda t: t[0])
-        return [sm for _, sm in found[: p.max_candidates]]
+        done = [sm for sm in self.submaps if sm.finished]
+        if not done:
+            return []
+        sizes = np.array([len(sm.node_ids) for sm in done])
+        ids = np.concatenate([sm.node_ids for sm in done])
+        starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+        last_travel = np.maximum.reduceat(travel[ids], starts)
+        d2 = ((poses[ids, :2] - poses[node_id, :2]) ** 2).sum(1)
+        nearest = np.sqrt(np.minimum.reduceat(d2, starts))
+        ok = (travel[node_id] - last_travel >= p.min_chain_distance) & (nearest <= p.search_radius)
+        order = [int(k) for k in np.flatnonzero(ok)[np.argsort(nearest[ok], kind="stable")]]
+        return [done[k] for k in order[: p.max_candidates]]
 
     def search(
         self,

@@ -61,7 +61,8 @@ class MapperParams:
         Standard deviation of the likelihood field (m).
     local_map_nodes, local_map_distance
         The front end matches against the last ``local_map_nodes`` nodes within
-        ``local_map_distance`` of travel.
+        ``local_map_distance`` of travel (a long local map anchors the heading over more
+        of the recent trajectory, which keeps the drift over ten nodes down).
     linear_window, angular_window
         Front-end search window around the odometry prediction (m, rad); it grows by
         ``window_growth`` times the odometry motion (m per m, rad per rad).
@@ -87,6 +88,12 @@ class MapperParams:
         Loop edges above this χ² after optimisation are removed.
     sensor_offset
         Pose of the laser in the robot (``base_footprint``) frame.
+    loop_closure
+        Search for loop closures against older submaps.
+    refine_from_seed
+        The front end also refines from the odometry prediction and keeps whichever
+        refinement reaches the lower objective (scan plus odometry prior): along a
+        corridor the lattice winner may lie anywhere on the axis the scan leaves open.
     """
 
     resolution: float = 0.05
@@ -96,8 +103,8 @@ class MapperParams:
     voxel: float = 0.0
     search_voxel: float = 0.15
     sigma: float = 0.05
-    local_map_nodes: int = 12
-    local_map_distance: float = 12.0
+    local_map_nodes: int = 24
+    local_map_distance: float = 24.0
     linear_window: float = 0.25
     angular_window: float = math.radians(8.0)
     window_growth: float = 0.3
@@ -120,7 +127,7 @@ class MapperParams:
     occupancy: OccupancyParams | None = None
     sensor_offset: Pose2D = field(default_factory=Pose2D)
     loop_closure: bool = True
-    refine_from_seed: bool = False
+    refine_from_seed: bool = True
 
     def __post_init__(self) -> None:
         for name in ("resolution", "max_range", "match_max_range", "sigma",
@@ -156,12 +163,12 @@ class MapperParams:
         closer), a tight odometry prior on translation (it keeps the matcher from following
         a person walking ahead along a featureless corridor), the prior taking part in the
         choice between the lattice winner and the seed, and hits marked behind the
-        surface by twice the range noise. ``overrides`` replace any field.
+        surface by three times the range noise. ``overrides`` replace any field.
 
         >>> from cleanbot.robot.description import load_robot_model
         >>> p = MapperParams.for_lidar(load_robot_model().lidar)
         >>> p.max_range, p.occupancy_params().hit_depth
-        (3.5, 0.02)
+        (3.5, 0.03)
         """
         noise = float(getattr(spec, "noise_std", 0.01))
         rmax = float(spec.range_max)
@@ -179,7 +186,7 @@ class MapperParams:
         values.update(overrides)
         values.setdefault("occupancy", OccupancyParams(
             resolution=values.get("resolution", 0.05), max_range=rmax, clear_range=rmax,
-            hit_depth=round(2.0 * noise, 6)))
+            hit_depth=round(3.0 * noise, 6)))
         return cls(**values)
 
     def occupancy_params(self) -> OccupancyParams:
@@ -230,6 +237,7 @@ class Mapper:
         self._scans: list[LaserScan] = []
         self._points: list[np.ndarray] = []  # body-frame matching points per node
         self._search_points: list[np.ndarray] = []  # thinned copies for the search
+        self._world: dict[int, np.ndarray] = {}  # node -> matching points in the world
         self._travel: list[float] = []
         self._reach: list[float] = []  # how far each node's scan could see (m)
         self._loop_edges: dict[int, tuple[int, int]] = {}  # edge id -> (i, j)
@@ -339,7 +347,7 @@ class Mapper:
         travel = np.asarray(self._travel)
         first = max(0, n - p.local_map_nodes)
         ids = [k for k in range(first, n) if travel[n - 1] - travel[k] <= p.local_map_distance]
-        world = [_to_world(self._poses[k], self._points[k]) for k in ids]
+        world = [self._world_points(k) for k in ids]
         pts = np.concatenate(world) if world else np.zeros((0, 2))
         # the scan at the prediction, grown by the window and the rotation it allows
         here = _to_world(center, scan_pts)
@@ -354,6 +362,13 @@ class Mapper:
         # margin: the pyramid's top block, so that its bounds stay exact at the border
         res = p.match_resolution or p.resolution
         return LikelihoodGrid.from_points(pts, res, p.sigma, margin=16 * res, bounds=box)
+
+    def _world_points(self, k: int) -> np.ndarray:
+        """Node ``k``'s matching points in the world at its current pose (cached)."""
+        w = self._world.get(k)
+        if w is None:
+            w = self._world[k] = _to_world(self._poses[k], self._points[k])
+        return w
 
     def _match(self, pts: np.ndarray, odom: np.ndarray, uncertain: bool):
         p = self.params
@@ -468,6 +483,7 @@ class Mapper:
             self.n_removed_closures += len(bad)
             self.graph.optimize(p.optimize_iterations, robust="huber")
         self._poses = self.graph.poses
+        self._world.clear()
         self._unoptimized = 0
         self._since_opt = 0
         self.n_optimizations += 1

@@ -49,7 +49,7 @@ class OccupancyParams:
         Extra border (m) added whenever the map grows.
     hit_depth
         A hit marks the cell this far beyond the measured range (m): the range ends on
-        the surface, the material lies behind it. About twice the range noise keeps a
+        the surface, the material lies behind it. About three times the range noise keeps a
         noisy surface on a cell border from marking the free cell in front of it.
     """
 

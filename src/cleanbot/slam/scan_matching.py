@@ -312,6 +312,51 @@ def _gn_system(grid, ox, oy, res, px, py, x, y, th):
     return hm, g, cost, score
 
 
+@njit(cache=True, nogil=True)
+def _wrap(a):
+    if -math.pi <= a < math.pi:  # in-range angles stay bit-exact
+        return a
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@njit(cache=True, nogil=True)
+def _objective(grid, ox, oy, res, px, py, x, mu, om, wp):
+    """Normal equations, cost and summed likelihood of the scan term plus the prior."""
+    hm, g, cost, score = _gn_system(grid, ox, oy, res, px, py, x[0], x[1], x[2])
+    d = x - mu
+    d[2] = _wrap(d[2])
+    od = om @ d
+    return wp * hm + om, wp * g + od, wp * cost + d @ od, score
+
+
+@njit(cache=True, nogil=True)
+def _levenberg_marquardt(grid, ox, oy, res, px, py, x0, mu, om, wp, iterations):
+    """Levenberg-damped Gauss–Newton of ``Σ (1 - L)² wp + (x - μ)ᵀ Ω (x - μ)`` from x0."""
+    x = x0.copy()
+    hm, g, cost, score = _objective(grid, ox, oy, res, px, py, x, mu, om, wp)
+    lam = 1e-3
+    for _ in range(iterations):
+        a = hm.copy()
+        for k in range(3):
+            a[k, k] += lam * (hm[k, k] + 1e-9)
+        if abs(np.linalg.det(a)) < 1e-300:
+            break
+        step = np.linalg.solve(a, -g)
+        xn = x + step
+        hn, gn_, cn, sn = _objective(grid, ox, oy, res, px, py, xn, mu, om, wp)
+        if cn <= cost:
+            x, hm, g, cost, score = xn, hn, gn_, cn, sn
+            lam = max(lam * 0.3, 1e-7)
+            if abs(step[0]) + abs(step[1]) < 1e-4 and abs(step[2]) < 1e-4:
+                break
+        else:
+            lam *= 10.0
+            if lam > 1e4:
+                break
+    x[2] = _wrap(x[2])
+    return x, score, hm, cost
+
+
 # --------------------------------------------------------------------------------------
 # the likelihood grid
 # --------------------------------------------------------------------------------------
@@ -556,42 +601,16 @@ class ScanMatcher:
         """:meth:`refine`, also returning the final value of the objective."""
         p = self.params
         pts = np.asarray(points, float).reshape(-1, 2)
-        px, py = pts[:, 0].copy(), pts[:, 1].copy()
         n = max(len(pts), 1)
-        x = np.asarray(start, float).copy()
-        wp = 1.0 / p.point_sigma**2
-        mu = x.copy() if prior_mean is None else np.asarray(prior_mean, float)
-        om = np.zeros((3, 3)) if prior_information is None else np.asarray(prior_information)
-
-        def total(xx):
-            hm, g, cost, score = _gn_system(
-                grid.data, grid.origin_x, grid.origin_y, grid.resolution, px, py,
-                xx[0], xx[1], xx[2],
-            )
-            d = xx - mu
-            d[2] = wrap_angle(d[2])
-            return wp * hm + om, wp * g + om @ d, wp * cost + float(d @ om @ d), score
-
-        hm, g, cost, score = total(x)
-        lam = 1e-3
-        for _ in range(p.refine_iterations):
-            a = hm + lam * np.diag(np.diag(hm) + 1e-9)
-            try:
-                step = np.linalg.solve(a, -g)
-            except np.linalg.LinAlgError:
-                break
-            xn = x + step
-            hn, gn_, cn, sn = total(xn)
-            if cn <= cost:
-                x, hm, g, cost, score = xn, hn, gn_, cn, sn
-                lam = max(lam * 0.3, 1e-7)
-                if abs(step[0]) + abs(step[1]) < 1e-4 and abs(step[2]) < 1e-4:
-                    break
-            else:
-                lam *= 10.0
-                if lam > 1e4:
-                    break
-        x[2] = wrap_angle(x[2])
+        x0 = np.asarray(start, float).copy()
+        mu = x0.copy() if prior_mean is None else np.asarray(prior_mean, float).copy()
+        om = (np.zeros((3, 3)) if prior_information is None
+              else np.ascontiguousarray(prior_information, float))
+        x, score, hm, cost = _levenberg_marquardt(
+            grid.data, grid.origin_x, grid.origin_y, grid.resolution,
+            pts[:, 0].copy(), pts[:, 1].copy(), x0, mu, om, 1.0 / p.point_sigma**2,
+            p.refine_iterations,
+        )
         return x, float(score) / n, hm, float(cost)
 
     def match(
