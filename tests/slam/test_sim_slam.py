@@ -59,7 +59,7 @@ def test_matcher_recovers_a_known_offset_on_simulator_scans(home, robot, offset)
 def test_lidar_preset(robot):
     p = MapperParams.for_lidar(robot.lidar)
     assert p.max_range == pytest.approx(robot.lidar.range_max)
-    assert p.occupancy_params().hit_depth == pytest.approx(2 * robot.lidar.noise_std)
+    assert p.occupancy_params().hit_depth == pytest.approx(3 * robot.lidar.noise_std)
     assert p.occupancy_params().clear_range == pytest.approx(robot.lidar.range_max)
     assert MapperParams.for_lidar(robot.lidar, sigma=0.03).sigma == 0.03
 
