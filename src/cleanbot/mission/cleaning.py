@@ -10,8 +10,8 @@ import numpy as np
 
 from cleanbot.core.errors import CleanbotError
 
-__all__ = ["RoomResult", "CleaningHead", "zone_coverage", "clean_rooms", "open_spot",
-           "cleaning_navigator"]
+__all__ = ["RoomResult", "CleaningHead", "zone_coverage", "true_floor_coverage", "clean_rooms",
+           "open_spot", "cleaning_navigator"]
 
 
 class CleaningHead:
@@ -42,6 +42,28 @@ def zone_coverage(grid, zone: np.ndarray, cleaned: np.ndarray, robot) -> float:
                            body_radius=robot.body_radius, cleaning_width=robot.cleaning_width)
     part = cleaned[reg.window.slices]
     return float((part & reg.A).sum() / max(1, int(reg.A.sum())))
+
+
+def true_floor_coverage(grid, cleaned: np.ndarray, truth, floor: np.ndarray, robot) -> float:
+    """Cleaned share of what the cleaning strip can reach of the true ``floor``.
+
+    ``floor`` is a mask on the cells of the ground-truth grid ``truth`` (e.g. its free
+    cells the robot can reach from its dock, drop-offs excluded); ``cleaned`` a mask on the
+    cells of the robot's map ``grid``, sampled at the truth's cell centres. Unlike
+    :func:`zone_coverage` on the robot's own map, neither a wall drawn too thick nor floor
+    beyond a drop-off that only the cliff sensors can find changes what counts.
+    """
+    from cleanbot.coverage.regions import coverage_regions
+    from cleanbot.exploration.evaluation import sample_like
+    from cleanbot.maps.grid import OccupancyGrid
+
+    floor = np.asarray(floor, bool)
+    reg = coverage_regions(floor, floor, truth.resolution, body_radius=robot.body_radius,
+                           cleaning_width=robot.cleaning_width)
+    marks = OccupancyGrid(np.where(cleaned, 100, 0).astype(np.int8), grid.resolution,
+                          grid.origin)
+    done = sample_like(marks, truth)[reg.window.slices] == 100
+    return float((done & reg.A).sum() / max(1, int(reg.A.sum())))
 
 
 def open_spot(grid, mask: np.ndarray):

@@ -496,12 +496,19 @@ class MissionExecutive:
     def report(self) -> dict:
         """The figures of ``report.json``."""
         s = self.state
-        total = None
+        total = on_map = None
         if self.tracker is not None and self.grid is not None:
-            from cleanbot.mission.cleaning import zone_coverage
+            from cleanbot.exploration.evaluation import reachable_free
+            from cleanbot.mission.cleaning import true_floor_coverage, zone_coverage
 
-            total = round(zone_coverage(self.grid, self.grid.free_mask(), self.tracker.cleaned,
-                                        self.robot), 4)
+            # of the true floor the robot can reach from its dock (stairs excluded) ...
+            truth = self.world.ground_truth_map(self.grid.resolution, drop_as_occupied=True)
+            floor = reachable_free(truth, tuple(s.start_pose[:2]))
+            total = round(true_floor_coverage(self.grid, self.tracker.cleaned, truth, floor,
+                                              self.robot), 4)
+            # ... and of the free floor of the robot's own map
+            on_map = round(zone_coverage(self.grid, self.grid.free_mask(),
+                                         self.tracker.cleaned, self.robot), 4)
         return {
             "world": self.params.world,
             "seed": self.params.seed,
@@ -511,6 +518,7 @@ class MissionExecutive:
             "rooms_cleaned": s.rooms_done,
             "room_coverage": s.room_coverage,
             "coverage": total,
+            "coverage_of_map": on_map,
             "distance_m": round(s.distance_m, 2),
             "sim_time_s": round(s.sim_time_s, 1),
             "wall_time_s": round(s.wall_time_s, 1),
