@@ -162,8 +162,11 @@ class MapperParams:
         poor in heading: a sharp likelihood field on a finer matching grid (and in the loop
         closer), a tight odometry prior on translation (it keeps the matcher from following
         a person walking ahead along a featureless corridor), the prior taking part in the
-        choice between the lattice winner and the seed, and hits marked behind the
-        surface by three times the range noise. ``overrides`` replace any field.
+        choice between the lattice winner and the seed, hits marked behind the surface by
+        three times the range noise, and a hit worth as much as a pass-through (a cell is
+        occupied once at least as many beams end in it as cross it: a person walking by,
+        or a surface on a cell border, does not thicken the walls). ``overrides`` replace
+        any field.
 
         >>> from cleanbot.robot.description import load_robot_model
         >>> p = MapperParams.for_lidar(load_robot_model().lidar)
@@ -186,7 +189,7 @@ class MapperParams:
         values.update(overrides)
         values.setdefault("occupancy", OccupancyParams(
             resolution=values.get("resolution", 0.05), max_range=rmax, clear_range=rmax,
-            hit_depth=round(3.0 * noise, 6)))
+            hit_depth=round(3.0 * noise, 6), hit_log_odds=0.5, miss_log_odds=-0.5))
         return cls(**values)
 
     def occupancy_params(self) -> OccupancyParams:
