@@ -118,6 +118,20 @@ def test_rolling_local_costmap_follows_robot_and_keeps_marks():
     assert int(cm.data.max()) == 0
 
 
+def test_rolling_window_moves_only_past_its_recentre_distance():
+    lc = local_costmap(inscribed_radius=0.1, width=2.0, height=2.0, resolution=0.05,
+                       recentre=0.25)
+    cm = lc.costmap
+    lc.update(Pose2D(5.0, 5.0))
+    assert (cm.origin_x, cm.origin_y) == pytest.approx((4.0, 4.0))
+    for x, y, origin in ((5.2, 4.8, (4.0, 4.0)), (5.3, 4.8, (4.3, 3.8)),
+                         (5.1, 4.8, (4.3, 3.8)), (5.0, 5.1, (4.0, 4.1))):
+        lc.update(Pose2D(x, y))
+        assert (cm.origin_x, cm.origin_y) == pytest.approx(origin)
+    with pytest.raises(ConfigError):
+        local_costmap(inscribed_radius=0.1, recentre=-0.1)
+
+
 def test_rolling_costmap_needs_pose():
     lc = local_costmap(inscribed_radius=0.1)
     with pytest.raises(ConfigError):

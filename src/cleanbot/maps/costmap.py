@@ -339,15 +339,24 @@ class LayeredCostmap:
         Applied in order on every update; names must be unique.
     rolling
         When true the window is re-centred on the robot pose before every update.
+    recentre
+        m: a rolling window moves only once the robot is further than this from its centre
+        (along either axis); 0 re-centres on every cell. Every move rewrites the whole
+        window, so a few decimetres save most of that work at the cost of a slightly
+        shorter view ahead.
     """
 
-    def __init__(self, master: Costmap2D, layers: Sequence[Layer], *, rolling: bool = False):
+    def __init__(self, master: Costmap2D, layers: Sequence[Layer], *, rolling: bool = False,
+                 recentre: float = 0.0):
         names = [layer.name for layer in layers]
         if len(set(names)) != len(names):
             raise ConfigError(f"costmap layer names must be unique, got {names}")
+        if not (math.isfinite(recentre) and recentre >= 0.0):
+            raise ConfigError(f"costmap recentre must be a finite number >= 0, got {recentre}")
         self._master = master
         self._layers = tuple(layers)
         self.rolling = bool(rolling)
+        self.recentre = float(recentre)
         self._needs_full = True
         for layer in self._layers:
             layer.match_size(master)
@@ -376,7 +385,11 @@ class LayeredCostmap:
             if robot_pose is None:
                 raise ConfigError("a rolling costmap needs the robot pose on every update")
             w, h = master.size_m
-            dr, dc = master.update_origin(robot_pose.x - w / 2.0, robot_pose.y - h / 2.0)
+            ox, oy = robot_pose.x - w / 2.0, robot_pose.y - h / 2.0
+            if (abs(ox - master.origin_x) <= self.recentre
+                    and abs(oy - master.origin_y) <= self.recentre and not self._needs_full):
+                ox, oy = master.origin_x, master.origin_y
+            dr, dc = master.update_origin(ox, oy)
             if dr or dc:
                 for layer in self._layers:
                     layer.match_size(master)
@@ -496,9 +509,11 @@ def local_costmap(
     inflation: InflationLayerParams | None = None,
     keepout: Iterable = (),
     track_unknown_space: bool = False,
+    recentre: float = 0.0,
 ) -> LayeredCostmap:
     """A rolling ``width x height`` m window that follows the robot (Nav2 local costmap):
-    [static →] obstacle → keepout → inflation layers. Call ``update(robot_pose, scans...)``."""
+    [static →] obstacle → keepout → inflation layers. Call ``update(robot_pose, scans...)``;
+    ``recentre`` is :class:`LayeredCostmap`'s."""
     from cleanbot.maps.layers.inflation import InflationLayer, InflationLayerParams
     from cleanbot.maps.layers.keepout import KeepoutLayer
     from cleanbot.maps.layers.obstacle import ObstacleLayer, ObstacleLayerParams
@@ -518,4 +533,4 @@ def local_costmap(
     layers.append(ObstacleLayer(obstacle, circumscribed))
     layers.append(KeepoutLayer(keepout))
     layers.append(InflationLayer(inflation or InflationLayerParams(), inscribed))
-    return LayeredCostmap(master, layers, rolling=True)
+    return LayeredCostmap(master, layers, rolling=True, recentre=recentre)

@@ -66,6 +66,7 @@ class NavigatorParams:
     cliff_mark_depth: float = 0.3  # m of floor forbidden beyond a drop-off a sensor saw ...
     cliff_mark_width: float = 0.3  # ... and its width across the sensor's direction
     local_size: float = 3.0
+    local_recentre: float = 0.25  # m the robot may leave the local window's centre
     astar: AStarParams = field(default_factory=AStarParams)
     # the inflation of both costmaps (None: Nav2's defaults)
     inflation: InflationLayerParams | None = None
@@ -148,6 +149,7 @@ class Navigator:
             robot=robot, static_map=grid, keepout=keepout,
             width=self.params.local_size, height=self.params.local_size,
             resolution=grid.resolution, inflation=self.params.inflation,
+            recentre=self.params.local_recentre,
         )
         self._filter_static_hits(grid)
         self.controller = DWAController(dwa or DWAParams.from_robot(robot))
