@@ -1,18 +1,20 @@
 """The edge pass: the robot follows the boundary of where its centre may go — along the
-walls and round every piece of furniture — to clean the band the lanes leave.
+walls and round the furniture — to clean the band the lanes leave.
 
 The boundary is the iso-line of the clearance field (distance from a cell centre to the
 nearest blocked cell's edge) at the robot's body radius plus a margin, traced with
 marching squares at sub-cell precision; every closed loop is one wall or one obstacle
-outline. Loops are joined into one pass greedily: from where the robot is, go to the
-nearest point of the nearest loop not yet driven, drive round it back to that point.
+outline. The planner drives only the stretches of the loops that clean something the
+lanes missed (:func:`ring_runs` over the loop's points); :func:`join_loops` joins whole
+loops greedily: from where the robot is, go to the nearest point of the nearest loop not
+yet driven, drive round it back to that point.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["edge_loops", "join_loops", "loop_from"]
+__all__ = ["edge_loops", "join_loops", "loop_from", "ring_runs", "resample_loop"]
 
 
 def edge_loops(clearance: np.ndarray, level: float, *, min_length: float = 0.0,
@@ -81,3 +83,57 @@ def join_loops(loops: list[np.ndarray], start) -> list[np.ndarray]:
         out.append(loop)
         cur = loop[-1]
     return out
+
+
+def resample_loop(loop: np.ndarray, step: float) -> np.ndarray:
+    """The closed ``loop`` with points at most ``step`` apart along it (vertices kept,
+    still closed).
+
+    >>> sq = np.array([[0, 0], [1, 0], [1, 1], [0, 1], [0, 0]], float)
+    >>> len(resample_loop(sq, 0.5))
+    9
+    """
+    loop = np.asarray(loop, float)
+    out = [loop[:1]]
+    for a, b in zip(loop[:-1], loop[1:], strict=True):
+        n = max(1, int(np.ceil(np.hypot(*(b - a)) / step - 1e-9)))
+        t = np.arange(1, n + 1)[:, None] / n
+        out.append(a + t * (b - a))
+    return np.vstack(out)
+
+
+def ring_runs(need: np.ndarray, max_gap: int = 0) -> list[np.ndarray]:
+    """Runs of ``True`` on a closed ring of points (``need[i]`` for point ``i``; the last
+    point is followed by the first), gaps of at most ``max_gap`` points closed: each run
+    as the array of its point indices in ring order (a run may wrap round the end); the
+    whole ring, from index 0 and back to it, when every point is needed after closing.
+
+    >>> [r.tolist() for r in ring_runs(np.array([1, 1, 0, 0, 0, 1, 0, 1], bool), 1)]
+    [[5, 6, 7, 0, 1]]
+    >>> [r.tolist() for r in ring_runs(np.array([0, 1, 0, 0, 1, 1], bool))]
+    [[1], [4, 5]]
+    """
+    need = np.asarray(need, bool)
+    n = len(need)
+    if n == 0 or not need.any():
+        return []
+    if need.all():
+        return [np.concatenate([np.arange(n), [0]])]
+    # roll so that the ring starts right after a not-needed point
+    k = int(np.flatnonzero(~need)[-1]) + 1
+    seq = np.roll(need, -k)
+    idx = np.flatnonzero(seq)
+    groups = [[int(idx[0]), int(idx[0])]]
+    for i in idx[1:]:
+        if i - groups[-1][1] - 1 <= max_gap:
+            groups[-1][1] = int(i)
+        else:
+            groups.append([int(i), int(i)])
+    # the gap between the last run and the first (across the roll point)
+    if len(groups) > 1 and (n - 1 - groups[-1][1]) + groups[0][0] <= max_gap:
+        first = groups.pop(0)
+        groups[-1][1] = first[1] + n
+    if len(groups) == 1 and groups[0][1] - groups[0][0] + 1 + max_gap >= n:
+        return [np.concatenate([np.arange(n), [0]])]
+    runs = [(np.arange(a, b + 1) + k) % n for a, b in groups]
+    return sorted(runs, key=lambda r: int(r[0]))

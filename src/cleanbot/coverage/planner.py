@@ -14,8 +14,11 @@ returns one route that cleans the zone:
 4. each cell gets parallel lanes at most ``cleaning_width - overlap`` apart, swept as a
    zig-zag; cells are visited in a short order (:mod:`.ordering`) starting at the corner
    nearest the robot, joined by A* transits on the global costmap;
-5. an edge pass (:mod:`.edge`) drives round every wall and piece of furniture along the
-   boundary of ``Cp``, cleaning the band the lanes leave.
+5. an edge pass (:mod:`.edge`) follows the boundary of ``Cp`` — walls and furniture —
+   where the lanes left cells of ``A`` unclean: along each boundary loop, the runs of
+   points whose strip would clean such cells (short gaps bridged) are the candidate
+   stretches, and a stretch is driven when it cleans enough per metre; stretches are
+   visited nearest first.
 
 :func:`grid_sweep` is the plain baseline: parallel lanes over ``Cp`` at one angle with
 no decomposition and no edge pass, row after row.
@@ -34,7 +37,7 @@ from scipy import ndimage
 from cleanbot.core.errors import ConfigError, PlanningError
 from cleanbot.core.geometry import Pose2D
 from cleanbot.coverage.decomposition import RotatedGrid, decompose, dominant_direction, row_runs
-from cleanbot.coverage.edge import edge_loops, join_loops
+from cleanbot.coverage.edge import edge_loops
 from cleanbot.coverage.narrow import NarrowSpace, find_narrow_spaces
 from cleanbot.coverage.ordering import order_cells
 from cleanbot.coverage.regions import CoverageRegions, Window, coverage_regions, erode
@@ -69,8 +72,13 @@ class CoverageParams:
     small_hole_area : m²; ...as long as the part of the floor they close to the robot's
         centre, together with the small obstacles too close to them to pass between, is at
         most this large (a desk among its chairs is one obstacle to sweep round as a cell).
-    edge_min_gain : m² of area the lanes missed that a loop of the edge pass must clean
-        per metre of its length to be driven (0: drive every loop).
+    edge_min_gain : m² of area the lanes missed that a stretch of the edge pass must
+        clean per metre (its length plus ``edge_approach``) to be driven (0: drive every
+        stretch that cleans anything).
+    edge_gap : m; stretches of a boundary loop less than this apart are driven as one.
+    edge_approach : m of driving counted for reaching a stretch when judging it.
+    edge_min_cells : a boundary point belongs to a stretch when its strip would clean at
+        least this many cells the lanes missed.
     min_narrow_area : m²; smaller left-over pieces (room corners) are not reported.
     astar : parameters of the transits' A* search.
     """
@@ -83,17 +91,22 @@ class CoverageParams:
     turn_cost: float = 0.5
     small_obstacle_area: float = 0.2
     small_hole_area: float = 1.0
-    edge_min_gain: float = 0.02
+    edge_min_gain: float = 0.04
+    edge_gap: float = 1.0
+    edge_approach: float = 0.3
+    edge_min_cells: int = 1
     min_narrow_area: float = 0.02
     astar: AStarParams = field(default_factory=AStarParams)
 
     def __post_init__(self) -> None:
         for name in ("overlap", "edge_overlap", "clearance_margin", "turn_cost",
                      "small_obstacle_area", "small_hole_area", "edge_min_gain",
-                     "min_narrow_area"):
+                     "edge_gap", "edge_approach", "min_narrow_area"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0.0):
                 raise ConfigError(f"coverage {name} must be a finite number >= 0, got {v}")
+        if self.edge_min_cells < 1:
+            raise ConfigError(f"coverage edge_min_cells must be >= 1, got {self.edge_min_cells}")
         if self.angles is not None:
             if len(self.angles) == 0 or not all(math.isfinite(a) for a in self.angles):
                 raise ConfigError("coverage angles must be a non-empty tuple of finite numbers")
@@ -432,7 +445,8 @@ def _setup(grid, zone, robot, start, keepout, params, costmap):
     win = regions.window
     lethal = int(params.astar.lethal_cost)
     traversable = cm.data < lethal
-    labels, _ = ndimage.label(traversable, structure=np.ones((3, 3), bool))
+    # 4-connected: A* never squeezes diagonally between two blocked cells
+    labels, _ = ndimage.label(traversable)
     lab_win = labels[win.slices]
     plan_mask = regions.free & (regions.clearance >= radius + params.clearance_margin)
     if start is not None:
@@ -676,76 +690,132 @@ def _route_cells(cells, here, transits: _Transits) -> list[tuple[str, np.ndarray
 
 def _edge_segments(regions, reach, frame: _Frame, transits: _Transits, robot, params,
                    segments, here) -> list[tuple[str, np.ndarray]]:
-    res = regions.resolution
-    # a hair inside the margin, so that the strip reaches the cells at exactly half its
-    # width from the boundary of C (the contour stays in the cells of Cp)
-    level = float(robot.body_radius) + params.clearance_margin - 0.02 * res
-    clear = np.where(reach, regions.clearance, 0.0)  # unreachable space has no edge
-    loops = edge_loops(clear, level, min_length=1.0, simplify=0.02)
-    keep = []
-    for loop in loops:
-        mx, my = loop[:, 0], loop[:, 1]
-        near = np.zeros(len(loop), bool)
-        for dx in (-0.5, 0.5):
-            for dy in (-0.5, 0.5):
-                near |= frame.valid(mx + dx, my + dy)
-        if near.mean() > 0.5:
-            keep.append(frame.to_world(mx, my))
-    if not keep:
+    """The edge pass: the stretches of the boundary of ``Cp`` along which the route so
+    far leaves cells of ``A`` unclean and that are worth driving, in a short order."""
+    pieces = _edge_pieces(regions, reach, frame, robot, params, segments)
+    if not pieces:
         return []
     if segments:
         cur = segments[-1][1][-1]
     elif here is not None:
         cur = here
     else:
-        cur = keep[0][0]
-    if params.edge_min_gain > 0:
-        keep = _useful_loops(keep, regions, segments, frame, robot, params)
-        if not keep:
-            return []
+        cur = pieces[0][0]
     out: list[tuple[str, np.ndarray]] = []
     first = not segments
-    for loop in join_loops(keep, cur):
+    for piece in _order_pieces(pieces, cur):
         if not first:
-            link = transits.link(cur, loop[0])
+            link = transits.link(cur, piece[0])
             if link is None:
                 continue
             out.append(("transit", link))
         first = False
-        out.append(("edge", loop))
-        cur = loop[-1]
+        out.append(("edge", piece))
+        cur = piece[-1]
     return out
 
 
-def _useful_loops(loops, regions, segments, frame: _Frame, robot, params) -> list[np.ndarray]:
-    """The loops that clean enough of ``A`` that the lanes left (``edge_min_gain`` m² per
-    metre driven), best first, each judged after the ones kept before it."""
+def _order_pieces(pieces: list[np.ndarray], start) -> list[np.ndarray]:
+    """Greedy nearest-first order of edge pieces from ``start``: an open piece is driven
+    from its nearer end, a closed loop from its point nearest to where the robot is."""
+    from cleanbot.coverage.edge import loop_from
+
+    left = list(range(len(pieces)))
+    cur = np.asarray(start, float)
+    out = []
+    while left:
+        best, best_d, best_p = -1, np.inf, None
+        for i in left:
+            p = pieces[i]
+            if np.allclose(p[0], p[-1]):
+                d, cand = float(np.min(np.hypot(p[:, 0] - cur[0], p[:, 1] - cur[1]))), None
+            else:
+                d0 = float(np.hypot(*(p[0] - cur)))
+                d1 = float(np.hypot(*(p[-1] - cur)))
+                d, cand = (d0, p) if d0 <= d1 else (d1, p[::-1])
+            if d < best_d:
+                best, best_d, best_p = i, d, cand
+        left.remove(best)
+        piece = best_p if best_p is not None else loop_from(pieces[best], cur)
+        out.append(piece)
+        cur = piece[-1]
+    return out
+
+
+def _edge_pieces(regions, reach, frame: _Frame, robot, params, segments) -> list[np.ndarray]:
+    """Stretches (world ``(K, 2)``) of the boundary loops of ``Cp`` along which the strip
+    cleans cells of ``A`` that ``segments`` leave: runs of loop points with at least
+    ``edge_min_cells`` such cells within the strip's reach (gaps up to ``edge_gap`` m
+    bridged), each kept when it cleans at least ``edge_min_gain`` m² per metre of its
+    length plus ``edge_approach``, best first, each judged after the ones kept before."""
+    from cleanbot.coverage.edge import resample_loop, ring_runs
+    from cleanbot.coverage.regions import disc
     from cleanbot.coverage.tracker import stamp_path
 
-    radius = 0.5 * float(robot.cleaning_width) / regions.resolution
+    res = regions.resolution
+    radius = 0.5 * float(robot.cleaning_width) / res
     done = np.zeros(regions.A.shape, bool)
     for _, xy in segments:
         mx, my = frame.to_cells(xy)
         stamp_path(done, mx, my, radius)
-    target = regions.A
+    missed = regions.A & ~done
+    if not missed.any():
+        return []
+    # a hair inside the margin, so that the strip reaches the cells at exactly half its
+    # width from the boundary of C (the contour stays in the cells of Cp)
+    level = float(robot.body_radius) + params.clearance_margin - 0.02 * res
+    clear = np.where(reach, regions.clearance, 0.0)  # unreachable space has no edge
+    loops = []
+    for loop in edge_loops(clear, level, min_length=1.0, simplify=0.02):
+        ring = resample_loop(loop, 0.5)[:-1]
+        ok = np.zeros(len(ring), bool)
+        for dx in (-0.5, 0.5):
+            for dy in (-0.5, 0.5):
+                ok |= frame.valid(ring[:, 0] + dx, ring[:, 1] + dy)
+        if ok.mean() > 0.5:
+            loops.append((ring, ok))
+    # only what an edge pass can clean at all counts (not the corners no strip reaches)
+    reachable = np.zeros_like(done)
+    for ring, _ in loops:
+        closed = np.vstack([ring, ring[:1]])
+        stamp_path(reachable, closed[:, 0], closed[:, 1], radius)
+    missed &= reachable
+    if not missed.any():
+        return []
+    # missed cells within the strip's reach of each cell (a little more: a loop point is
+    # up to half a cell from its cell's centre)
+    near = ndimage.convolve(missed.astype(np.int32), disc(radius + 0.5).astype(np.int32),
+                            mode="constant")
+    h, w = missed.shape
+    gap = int(round(params.edge_gap / (0.5 * res)))
+    cand = []
+    for ring, ok in loops:
+        r = np.clip(np.floor(ring[:, 1]).astype(np.int64), 0, h - 1)
+        c = np.clip(np.floor(ring[:, 0]).astype(np.int64), 0, w - 1)
+        need = (near[r, c] >= params.edge_min_cells) & ok
+        for run in ring_runs(need, gap):
+            if len(run) >= 2:
+                cand.append(ring[run])
+    if not cand:
+        return []
     cells = []
-    for loop in loops:
+    for piece in cand:
         m = np.zeros_like(done)
-        mx, my = frame.to_cells(loop)
-        stamp_path(m, mx, my, radius)
-        cells.append(m & target)
-    left = list(range(len(loops)))
+        stamp_path(m, piece[:, 0], piece[:, 1], radius)
+        cells.append(m & missed)
+    lengths = [path_length(p) * res for p in cand]
+    left = list(range(len(cand)))
     kept = []
-    cell_area = regions.resolution**2
+    got = np.zeros_like(done)
     while left:
-        gains = [np.count_nonzero(cells[i] & ~done) * cell_area / max(path_length(loops[i]), 1e-9)
-                 for i in left]
+        gains = [np.count_nonzero(cells[i] & ~got) * res**2
+                 / (lengths[i] + params.edge_approach) for i in left]
         k = int(np.argmax(gains))
         if gains[k] < params.edge_min_gain:
             break
         i = left.pop(k)
-        kept.append(loops[i])
-        done |= cells[i]
+        kept.append(frame.to_world(cand[i][:, 0], cand[i][:, 1]))
+        got |= cells[i]
     return kept
 
 
