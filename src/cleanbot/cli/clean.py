@@ -120,7 +120,7 @@ def _clean_rooms(world, map_, rooms_file, names, all_rooms, order, seed, out, su
         "rooms": [{"name": r.name, "coverage": round(r.coverage, 4), "succeeded": r.succeeded,
                    "reasons": r.reasons, "skipped": r.skipped, "error": r.error}
                   for r in results],
-        "coverage": round(zone_coverage(grid, outside, tracker.cleaned, robot), 4),
+        "coverage": round(zone_coverage(grid, outside, tracker.cleaned, robot, keep), 4),
         "cleaned_outside_m2": round(float((tracker.cleaned & ~outside & grid.free_mask()).sum())
                                     * grid.resolution ** 2, 3),
         "collisions": int(sim.collisions),

@@ -33,13 +33,18 @@ class RoomResult:
     error: str | None = None
 
 
-def zone_coverage(grid, zone: np.ndarray, cleaned: np.ndarray, robot) -> float:
+def zone_coverage(grid, zone: np.ndarray, cleaned: np.ndarray, robot, keepout=()) -> float:
     """Cleaned share of what the cleaning strip can reach in ``zone`` (a map mask): the
-    zone's free cells within half a cleaning width of where the robot's centre may go."""
+    zone's free cells within half a cleaning width of where the robot's centre may go,
+    outside the ``keepout`` zones (no-go zones, drop-offs the cliff sensors found)."""
     from cleanbot.coverage.regions import coverage_regions
+    from cleanbot.maps.layers.keepout import KeepoutZone, rasterize_zones
 
+    keep = tuple(k if isinstance(k, KeepoutZone) else KeepoutZone(np.asarray(k, float))
+                 for k in keepout)
     reg = coverage_regions(grid.free_mask(), zone, grid.resolution,
-                           body_radius=robot.body_radius, cleaning_width=robot.cleaning_width)
+                           body_radius=robot.body_radius, cleaning_width=robot.cleaning_width,
+                           keepout=rasterize_zones(keep, grid) if keep else None)
     part = cleaned[reg.window.slices]
     return float((part & reg.A).sum() / max(1, int(reg.A.sum())))
 
@@ -121,7 +126,7 @@ def clean_rooms(nav, grid, robot, rooms: Sequence[tuple[str, np.ndarray]], *, cl
             res.succeeded = run.succeeded
             res.reasons = list(run.reasons)
             res.distance = run.distance
-        res.coverage = zone_coverage(grid, mask, cleaned, robot)
+        res.coverage = zone_coverage(grid, mask, cleaned, robot, keepout)
         results.append(res)
         if on_room is not None:
             on_room(res)

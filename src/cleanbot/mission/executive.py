@@ -506,9 +506,10 @@ class MissionExecutive:
             floor = reachable_free(truth, tuple(s.start_pose[:2]))
             total = round(true_floor_coverage(self.grid, self.tracker.cleaned, truth, floor,
                                               self.robot), 4)
-            # ... and of the free floor of the robot's own map
+            # ... and of the free floor of the robot's own map, outside no-go zones and
+            # the drop-offs it found
             on_map = round(zone_coverage(self.grid, self.grid.free_mask(),
-                                         self.tracker.cleaned, self.robot), 4)
+                                         self.tracker.cleaned, self.robot, self._keepout()), 4)
         return {
             "world": self.params.world,
             "seed": self.params.seed,
