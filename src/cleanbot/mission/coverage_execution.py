@@ -41,6 +41,7 @@ def coverage_dwa_params(robot, resolution: float = 0.05, *, footprint_margin: fl
     from cleanbot.control.dwa import DWAParams
 
     kw = dict(lookahead=0.15, sim_time=0.8, rotate_to_heading=0.6, path_scale=4.0,
+              corner_tolerance=0.005,
               obstacle_scale=0.1, lethal_cost=254, tracking=True,
               footprint_margin=float(footprint_margin))
     kw.update(overrides)
@@ -259,7 +260,8 @@ def execute_plan(nav, plan, tracker: CoverageTracker | None = None, *, grid=None
     """Drive ``plan`` (a :class:`~cleanbot.coverage.planner.CoveragePlan`) with ``nav``.
 
     When the navigator gives up part-way, the route is resumed ``skip`` m beyond where the
-    robot got to, at most ``max_resumes`` times. ``tracker`` must be the one hooked onto
+    robot got to; after ``max_resumes`` resumes in a row that got nowhere the rest of the
+    route is given up. ``tracker`` must be the one hooked onto
     ``nav`` (``on_cycle=tracker.on_cycle``); it
     measures the cleaning. Without one, coverage is measured on ``grid`` (the map) from the
     driven paths the navigator returns.
@@ -281,7 +283,7 @@ def execute_plan(nav, plan, tracker: CoverageTracker | None = None, *, grid=None
     results.append(to_start)
     route = densify(np.asarray(plan.route, float), spacing)
     k = 0
-    resumes = 0
+    resumes = total_resumes = 0
     if to_start.reason != "fell":
         while True:
             rest = route[k:]
@@ -294,10 +296,14 @@ def execute_plan(nav, plan, tracker: CoverageTracker | None = None, *, grid=None
             # pick the route up right after the blockage: the robot got to ``k_at``, what
             # stopped it lies within the navigator's look-ahead beyond
             k_at = _reached_index(route, res.driven, k)
-            k = min(len(route) - 1, max(k_at, k + 1) + int(round(skip / spacing)))
+            step = int(round(skip / spacing))
+            # only resumes that got nowhere count towards giving up: a lane blocked by a
+            # pet now and then must not cost the rest of the room
+            resumes = 0 if k_at >= k + step else resumes + 1
+            total_resumes += 1
+            k = min(len(route) - 1, max(k_at, k + 1) + step)
             if k >= len(route) - 2:
                 break
-            resumes += 1
     rounds = int(mop_up)  # True: one round
     fell = results[-1].reason == "fell"
     while rounds > 0 and tracker is not None and not fell:
@@ -327,5 +333,5 @@ def execute_plan(nav, plan, tracker: CoverageTracker | None = None, *, grid=None
         collisions=int(sum(r.collisions for r in results)),
         succeeded=bool(last.succeeded and len(results) >= 2),
         reasons=[r.reason for r in results if r.reason],
-        resumes=resumes,
+        resumes=total_resumes,
     )
