@@ -186,8 +186,13 @@ class LoopCloser:
         if self.submaps and not self.submaps[-1].finished:
             self.submaps[-1].anchor = -2  # marked for building
 
-    def finish_submaps(self, poses: np.ndarray, points: list[np.ndarray], upto: int) -> None:
-        """Build the grids of closed submaps whose nodes are all older than node ``upto``."""
+    def finish_submaps(self, poses: np.ndarray, points: list[np.ndarray], upto: int,
+                       links: list[np.ndarray] | None = None) -> None:
+        """Build the grids of closed submaps whose nodes are all older than node ``upto``.
+
+        ``points`` are the nodes' body-frame reference points; ``links`` (optional) their
+        surface links (:func:`~cleanbot.slam.scan_matching.scan_surface`).
+        """
         p = self.params
         for sm in self.submaps:
             if sm.finished or sm.anchor != -2 or max(sm.node_ids) >= upto:
@@ -197,8 +202,11 @@ class LoopCloser:
             sm.anchor_pose = poses[sm.anchor].copy()
             world = [_to_world(poses[k], points[k]) for k in ids]
             pts = np.concatenate(world) if world else np.zeros((0, 2))
+            lk = None
+            if links is not None:
+                lk = np.concatenate([links[k] for k in ids]) if ids else np.zeros(0, bool)
             sm.grid = LikelihoodGrid.from_points(
-                pts, p.resolution, p.sigma, margin=p.linear_window + 0.5
+                pts, p.resolution, p.sigma, margin=p.linear_window + 0.5, links=lk
             )
 
     # -- search --------------------------------------------------------------------------

@@ -33,6 +33,8 @@ from cleanbot.slam.scan_matching import (
     MotionFilterParams,
     ScanMatcher,
     ScanMatcherParams,
+    crop_surface,
+    scan_surface,
     scan_to_points,
 )
 
@@ -94,6 +96,14 @@ class MapperParams:
         The front end also refines from the odometry prediction and keeps whichever
         refinement reaches the lower objective (scan plus odometry prior): along a
         corridor the lattice winner may lie anywhere on the axis the scan leaves open.
+    surface_field
+        The likelihood fields of the local map and of the loop-closure submaps are spread
+        from the surfaces between neighbouring hits (:func:`~cleanbot.slam.scan_matching.
+        scan_surface`) rather than from the hits alone. With ``sigma`` below the beam
+        spacing the field of bare hits is a row of bumps along each wall, and a scan
+        matched against it locks its beams onto the old ones: during a turn on the spot,
+        onto the angles of the earlier scans, a heading error of a fraction of the beam
+        spacing that every later node inherits.
     """
 
     resolution: float = 0.05
@@ -128,6 +138,7 @@ class MapperParams:
     sensor_offset: Pose2D = field(default_factory=Pose2D)
     loop_closure: bool = True
     refine_from_seed: bool = True
+    surface_field: bool = False
 
     def __post_init__(self) -> None:
         for name in ("resolution", "max_range", "match_max_range", "sigma",
@@ -160,13 +171,15 @@ class MapperParams:
 
         Dense scans with centimetre noise and wheel odometry that is good in distance but
         poor in heading: a sharp likelihood field on a finer matching grid (and in the loop
-        closer), a tight odometry prior on translation (it keeps the matcher from following
-        a person walking ahead along a featureless corridor), the prior taking part in the
-        choice between the lattice winner and the seed, hits marked behind the surface by
-        three times the range noise, and a hit worth as much as a pass-through (a cell is
-        occupied once at least as many beams end in it as cross it: a person walking by,
-        or a surface on a cell border, does not thicken the walls). ``overrides`` replace
-        any field.
+        closer), spread from the surfaces between neighbouring hits (a field sharper than
+        the beam spacing, spread from bare hits, would lock the heading onto the beam
+        angles of earlier scans), a tight odometry prior on translation (it keeps the
+        matcher from following a person walking ahead along a featureless corridor), the
+        prior taking part in the choice between the lattice winner and the seed, hits
+        marked behind the surface by three times the range noise, and a hit worth as much
+        as a pass-through (a cell is occupied once at least as many beams end in it as
+        cross it: a person walking by, or a surface on a cell border, does not thicken the
+        walls). ``overrides`` replace any field.
 
         >>> from cleanbot.robot.description import load_robot_model
         >>> p = MapperParams.for_lidar(load_robot_model().lidar)
@@ -181,6 +194,7 @@ class MapperParams:
             sigma=0.02,
             match_resolution=0.025,
             refine_from_seed=True,
+            surface_field=True,
             odom_sigma_translation=0.03,
             odom_floor_translation=0.005,
             sensor_offset=spec.pose,
@@ -239,8 +253,10 @@ class Mapper:
         self._stamps: list[float] = []
         self._scans: list[LaserScan] = []
         self._points: list[np.ndarray] = []  # body-frame matching points per node
+        self._surfaces: list[tuple[np.ndarray, np.ndarray]] = []  # body points, links
         self._search_points: list[np.ndarray] = []  # thinned copies for the search
         self._world: dict[int, np.ndarray] = {}  # node -> matching points in the world
+        self._world_surf: dict[int, np.ndarray] = {}  # node -> surface points in the world
         self._travel: list[float] = []
         self._reach: list[float] = []  # how far each node's scan could see (m)
         self._loop_edges: dict[int, tuple[int, int]] = {}  # edge id -> (i, j)
@@ -281,7 +297,7 @@ class Mapper:
             info = None
         else:
             pose, info, score = self._match(pts, o, odom_uncertain)
-        node = self._add_node(pose, o, stamp, scan, pts, info)
+        node = self._add_node(pose, o, stamp, scan, pts, info, self._body_surface(scan))
         self._updates.append((stamp, node, np.zeros(3)))
         closures = 0
         if self.params.loop_closure:
@@ -335,13 +351,15 @@ class Mapper:
     def _body_points(self, scan: LaserScan) -> np.ndarray:
         p = self.params
         pts = scan_to_points(scan, min(p.match_max_range, p.max_range), voxel=p.voxel)
-        if np.any(self._offset != 0.0):
-            c, s = math.cos(self._offset[2]), math.sin(self._offset[2])
-            pts = np.column_stack([
-                self._offset[0] + c * pts[:, 0] - s * pts[:, 1],
-                self._offset[1] + s * pts[:, 0] + c * pts[:, 1],
-            ])
-        return pts
+        return _offset_points(self._offset, pts)
+
+    def _body_surface(self, scan: LaserScan) -> tuple[np.ndarray, np.ndarray] | None:
+        """The scan's surfaces (body-frame points and links) when ``surface_field``."""
+        p = self.params
+        if not p.surface_field:
+            return None
+        pts, links = scan_surface(scan, min(p.match_max_range, p.max_range))
+        return _offset_points(self._offset, pts), links
 
     def _local_grid(self, center: np.ndarray, scan_pts: np.ndarray, margin: float):
         """Likelihood field of the recent nodes, cropped to where the scan can land."""
@@ -350,7 +368,13 @@ class Mapper:
         travel = np.asarray(self._travel)
         first = max(0, n - p.local_map_nodes)
         ids = [k for k in range(first, n) if travel[n - 1] - travel[k] <= p.local_map_distance]
-        world = [self._world_points(k) for k in ids]
+        links = None
+        if p.surface_field:
+            world = [self._world_surface(k) for k in ids]
+            links = (np.concatenate([self._surfaces[k][1] for k in ids]) if ids
+                     else np.zeros(0, bool))
+        else:
+            world = [self._world_points(k) for k in ids]
         pts = np.concatenate(world) if world else np.zeros((0, 2))
         # the scan at the prediction, grown by the window and the rotation it allows
         here = _to_world(center, scan_pts)
@@ -359,18 +383,29 @@ class Mapper:
         if len(pts):
             m = ((pts[:, 0] >= box[0]) & (pts[:, 0] <= box[1])
                  & (pts[:, 1] >= box[2]) & (pts[:, 1] <= box[3]))
-            pts = pts[m]
+            if links is None:
+                pts = pts[m]
+            else:
+                pts, links = crop_surface(pts, links, m)
         if len(pts):
             box = (pts[:, 0].min(), pts[:, 0].max(), pts[:, 1].min(), pts[:, 1].max())
         # margin: the pyramid's top block, so that its bounds stay exact at the border
         res = p.match_resolution or p.resolution
-        return LikelihoodGrid.from_points(pts, res, p.sigma, margin=16 * res, bounds=box)
+        return LikelihoodGrid.from_points(pts, res, p.sigma, margin=16 * res, bounds=box,
+                                          links=links)
 
     def _world_points(self, k: int) -> np.ndarray:
         """Node ``k``'s matching points in the world at its current pose (cached)."""
         w = self._world.get(k)
         if w is None:
             w = self._world[k] = _to_world(self._poses[k], self._points[k])
+        return w
+
+    def _world_surface(self, k: int) -> np.ndarray:
+        """Node ``k``'s surface points in the world at its current pose (cached)."""
+        w = self._world_surf.get(k)
+        if w is None:
+            w = self._world_surf[k] = _to_world(self._poses[k], self._surfaces[k][0])
         return w
 
     def _match(self, pts: np.ndarray, odom: np.ndarray, uncertain: bool):
@@ -430,7 +465,7 @@ class Mapper:
         return 0.5 * (info + info.T)
 
     # -- graph --------------------------------------------------------------------------------
-    def _add_node(self, pose, odom, stamp, scan, pts, info) -> int:
+    def _add_node(self, pose, odom, stamp, scan, pts, info, surface=None) -> int:
         node = self.graph.add_node(pose)
         if node == 0:
             self.graph.fix(0)
@@ -445,6 +480,8 @@ class Mapper:
         self._stamps.append(float(stamp))
         self._scans.append(scan)
         self._points.append(pts)
+        if self.params.surface_field:
+            self._surfaces.append(surface)
         self._search_points.append(_thin(pts, self.params.search_voxel))
         self._travel.append(travel)
         self._reach.append(min(p_match_range(self.params), float(scan.range_max)))
@@ -453,8 +490,13 @@ class Mapper:
 
     def _close_loops(self, node: int) -> int:
         lc = self.loop_closer
-        lc.finish_submaps(self._poses, self._points,
-                          upto=max(0, node - self.params.local_map_nodes))
+        if self.params.surface_field:
+            lc.finish_submaps(self._poses, [sf[0] for sf in self._surfaces],
+                              upto=max(0, node - self.params.local_map_nodes),
+                              links=[sf[1] for sf in self._surfaces])
+        else:
+            lc.finish_submaps(self._poses, self._points,
+                              upto=max(0, node - self.params.local_map_nodes))
         found = lc.search(node, self._poses, np.asarray(self._travel), self._points[node],
                           self._search_points[node])
         shift = 0.0
@@ -487,6 +529,7 @@ class Mapper:
             self.graph.optimize(p.optimize_iterations, robust="huber")
         self._poses = self.graph.poses
         self._world.clear()
+        self._world_surf.clear()
         self._unoptimized = 0
         self._since_opt = 0
         self.n_optimizations += 1
@@ -528,6 +571,15 @@ def _thin(pts: np.ndarray, voxel: float) -> np.ndarray:
     key = np.floor(pts / voxel).astype(np.int64)
     _, idx = np.unique(key[:, 0] * 1_000_003 + key[:, 1], return_index=True)
     return pts[np.sort(idx)]
+
+
+def _offset_points(offset: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    """Sensor-frame points in the body frame (``offset``: the sensor's pose in it)."""
+    if not np.any(offset != 0.0):
+        return pts
+    c, s = math.cos(offset[2]), math.sin(offset[2])
+    return np.column_stack([offset[0] + c * pts[:, 0] - s * pts[:, 1],
+                            offset[1] + s * pts[:, 0] + c * pts[:, 1]])
 
 
 def _to_world(pose: np.ndarray, pts: np.ndarray) -> np.ndarray:

@@ -2,7 +2,12 @@
 
 The map side is a :class:`LikelihoodGrid`: every reference point spreads a Gaussian
 ``exp(-d²/2σ²)`` over the cells around it and each cell keeps the maximum, a smooth
-likelihood field (Olson 2009, "Real-time correlative scan matching"). For the search its
+likelihood field (Olson 2009, "Real-time correlative scan matching"). Where neighbouring
+beams of a scan hit one surface (:func:`scan_surface`), the field is spread from the
+segment between their end points instead: with ``σ`` below the spacing of the beams the
+field of bare points is a row of bumps along every wall, and a scan matched against it
+snaps its beams onto the old beams (from the same place, onto the angles of an earlier
+scan) instead of its surfaces onto the surfaces. For the search its
 max-pooled pyramid is precomputed: level ``h`` holds at ``(r, c)`` the maximum of level 0
 over the ``2^h × 2^h`` block starting there, so the score of a scan evaluated on level
 ``h`` bounds from above the score of every translation in that block. A depth-first
@@ -34,6 +39,8 @@ __all__ = [
     "MotionFilter",
     "MotionFilterParams",
     "scan_to_points",
+    "scan_surface",
+    "crop_surface",
     "angular_step_for",
     "point_normals",
     "fisher_information",
@@ -70,6 +77,62 @@ def _splat(grid, ox, oy, res, px, py, sigma, radius):
                 if c < 0 or c >= w:
                     continue
                 val = gy[jr] * gx[jc]
+                if val > grid[r, c]:
+                    grid[r, c] = val
+
+
+_SEGMENT_TABLE = 4096  # entries of the Gaussian lookup of the segment splat
+
+
+@njit(cache=True, nogil=True)
+def _splat_segments(grid, ox, oy, res, px, py, link, sigma, radius):
+    """As :func:`_splat`, from the segment ``p_i p_{i+1}`` wherever ``link[i]``.
+
+    A cell keeps ``exp(-d²/2σ²)`` of its centre's distance ``d`` to the nearest segment
+    (or lone point), for the cells within ``radius`` cells of it (the Gaussian read from a
+    table at ``d²``).
+    """
+    h, w = grid.shape
+    n = px.shape[0]
+    cut2 = (radius * res) ** 2
+    inv2s2 = 1.0 / (2.0 * sigma * sigma)
+    table = np.empty(_SEGMENT_TABLE + 1)
+    for k in range(_SEGMENT_TABLE + 1):
+        table[k] = math.exp(-cut2 * k / _SEGMENT_TABLE * inv2s2)
+    scale = _SEGMENT_TABLE / cut2
+    for i in range(n):
+        ax = px[i]
+        ay = py[i]
+        if link[i] and i + 1 < n:
+            bx = px[i + 1]
+            by = py[i + 1]
+        else:
+            bx = ax
+            by = ay
+        ex = bx - ax
+        ey = by - ay
+        l2 = ex * ex + ey * ey
+        c0 = max(int(math.floor((min(ax, bx) - ox) / res)) - radius, 0)
+        c1 = min(int(math.floor((max(ax, bx) - ox) / res)) + radius, w - 1)
+        r0 = max(int(math.floor((min(ay, by) - oy) / res)) - radius, 0)
+        r1 = min(int(math.floor((max(ay, by) - oy) / res)) + radius, h - 1)
+        for r in range(r0, r1 + 1):
+            cy = oy + (r + 0.5) * res
+            for c in range(c0, c1 + 1):
+                cx = ox + (c + 0.5) * res
+                t = 0.0
+                if l2 > 0.0:
+                    t = ((cx - ax) * ex + (cy - ay) * ey) / l2
+                    if t < 0.0:
+                        t = 0.0
+                    elif t > 1.0:
+                        t = 1.0
+                dx = cx - (ax + t * ex)
+                dy = cy - (ay + t * ey)
+                d2 = dx * dx + dy * dy
+                if d2 >= cut2:
+                    continue
+                val = table[int(d2 * scale + 0.5)]
                 if val > grid[r, c]:
                     grid[r, c] = val
 
@@ -382,11 +445,28 @@ class LikelihoodGrid:
         *,
         margin: float = 0.0,
         bounds: tuple[float, float, float, float] | None = None,
+        links: np.ndarray | None = None,
     ) -> LikelihoodGrid:
-        """Field of (N, 2) world points; the grid spans their box (or ``bounds``) + margin."""
+        """Field of (N, 2) world points; the grid spans their box (or ``bounds``) + margin.
+
+        ``links`` (N,) bool: point ``i`` and point ``i + 1`` lie on one surface, and the
+        field is spread from the segment between them (see :func:`scan_surface`).
+
+        >>> ends = np.array([[0.0, 0.0], [0.2, 0.0]])
+        >>> seg = LikelihoodGrid.from_points(ends, 0.01, 0.02, links=np.array([True, False]))
+        >>> pts = LikelihoodGrid.from_points(ends, 0.01, 0.02)
+        >>> round(seg.score(np.zeros(3), np.array([[0.1, 0.0]])), 3)
+        0.997
+        >>> round(pts.score(np.zeros(3), np.array([[0.1, 0.0]])), 3)
+        0.0
+        """
         if not (resolution > 0 and sigma > 0):
             raise ConfigError("resolution and sigma must be positive")
         pts = np.asarray(points, float).reshape(-1, 2)
+        if links is not None:
+            links = np.ascontiguousarray(links, dtype=np.bool_).reshape(-1)
+            if links.shape[0] != len(pts):
+                raise ConfigError(f"got {links.shape[0]} links for {len(pts)} points")
         radius = int(math.ceil(3.0 * sigma / resolution))
         pad = margin + (radius + 1) * resolution
         if bounds is None:
@@ -399,7 +479,10 @@ class LikelihoodGrid:
         w = int(math.ceil((bounds[1] + pad - x0) / resolution)) + 1
         h = int(math.ceil((bounds[3] + pad - y0) / resolution)) + 1
         grid = np.zeros((h, w), np.float32)
-        if len(pts):
+        if len(pts) and links is not None and links.any():
+            _splat_segments(grid, x0, y0, resolution, pts[:, 0].copy(), pts[:, 1].copy(),
+                            links, sigma, radius)
+        elif len(pts):
             _splat(grid, x0, y0, resolution, pts[:, 0].copy(), pts[:, 1].copy(), sigma, radius)
         return cls(grid, x0, y0, resolution)
 
@@ -533,6 +616,61 @@ def scan_to_points(
         _, idx = np.unique(key[:, 0] * 1_000_003 + key[:, 1], return_index=True)
         pts = pts[np.sort(idx)]
     return pts
+
+
+def scan_surface(
+    scan: LaserScan, max_range: float, *, min_range: float = 0.0, gap_factor: float = 3.0,
+    gap_floor: float = 0.05, max_gap: float = 0.3,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The hits of ``scan`` as surfaces: (N, 2) sensor-frame end points and (N,) links.
+
+    ``links[i]`` is True where the beams of point ``i`` and point ``i + 1`` are
+    neighbours and their end points lie closer than ``gap_floor + gap_factor · r ·
+    Δφ`` (``r`` the longer of the two ranges, ``Δφ`` the beam spacing; at most
+    ``max_gap``): one surface, seen at up to ``acos(1 / gap_factor)`` incidence, rather
+    than a jump in depth. A scan that closes the full circle links its last beam to its
+    first through a copy of the first point appended at the end.
+
+    >>> s = LaserScan(ranges=np.array([1.0, 1.0, np.inf, 1.0]), angle_min=0.0,
+    ...               angle_increment=np.pi / 2 / 30, range_min=0.1, range_max=5.0)
+    >>> pts, links = scan_surface(s, 5.0)
+    >>> len(pts), links.tolist()
+    (3, [True, False, False])
+    """
+    r = np.asarray(scan.ranges, float)
+    n = len(r)
+    inc = float(scan.angle_increment)
+    m = np.isfinite(r) & (r >= max(scan.range_min, min_range)) & (r <= max_range)
+    m &= r < scan.range_max
+    idx = np.flatnonzero(m)
+    a = scan.angle_min + inc * idx
+    rr = r[idx]
+    pts = np.column_stack([rr * np.cos(a), rr * np.sin(a)])
+    if len(idx) < 2:
+        return pts, np.zeros(len(idx), bool)
+    full = n > 2 and abs(abs(n * inc) - 2.0 * math.pi) < 0.5 * abs(inc)
+    if full and idx[0] == 0 and idx[-1] == n - 1:
+        idx = np.append(idx, n)
+        rr = np.append(rr, rr[0])
+        pts = np.vstack([pts, pts[:1]])
+    gap = np.hypot(*np.diff(pts, axis=0).T)
+    allowed = np.minimum(gap_floor + gap_factor * np.maximum(rr[:-1], rr[1:]) * abs(inc),
+                         max_gap)
+    links = np.zeros(len(pts), bool)
+    links[:-1] = (np.diff(idx) == 1) & (gap <= allowed)
+    return pts, links
+
+
+def crop_surface(
+    points: np.ndarray, links: np.ndarray, keep: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The points where ``keep``, each still linked to its successor only if that is kept."""
+    idx = np.flatnonzero(keep)
+    out = links[idx].copy()
+    if len(idx):
+        out[:-1] &= np.diff(idx) == 1
+        out[-1] = False
+    return points[idx], out
 
 
 class ScanMatcher:
