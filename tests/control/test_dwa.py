@@ -157,3 +157,18 @@ def test_tracker_beside_the_path_next_to_a_wall_drives_parallel_to_it():
     assert r.feasible and r.twist.v > 0.0
     assert footprint_clear(costs, RES, (0.0, 0.0), r.best_arc[:, 0], r.best_arc[:, 1],
                            0.169).all()
+
+
+def test_push_clear_moves_points_out_of_a_legs_reach_and_leaves_the_rest():
+    from cleanbot.control.dwa import push_clear
+
+    costs = np.zeros((20, 20), np.uint8)
+    costs[10, 10] = 254  # a leg: the square 0.5 .. 0.55 m
+    pts = np.array([[0.525, 0.62], [0.40, 0.40], [0.525, 0.9]])
+    out = push_clear(costs, 0.05, (0.0, 0.0), pts, 0.2)
+    assert out[0] == pytest.approx([0.525, 0.75], abs=1e-5)  # straight up, 0.2 m off the square
+    corner = 0.5 - 0.2 / math.sqrt(2.0)  # away from the square's corner, diagonally
+    assert out[1] == pytest.approx([corner, corner], abs=1e-5)
+    assert out[2] == pytest.approx(pts[2])  # far enough already
+    inside = push_clear(costs, 0.05, (0.0, 0.0), [[0.52, 0.52]], 0.2)
+    assert inside[0] == pytest.approx([0.52, 0.52])  # inside the cell: left where it is

@@ -43,7 +43,8 @@ from cleanbot.core.errors import ConfigError
 from cleanbot.core.geometry import Pose2D
 from cleanbot.core.types import Twist
 
-__all__ = ["DWAParams", "DWAController", "ControlResult", "rollout_scores", "footprint_clear"]
+__all__ = ["DWAParams", "DWAController", "ControlResult", "rollout_scores", "footprint_clear",
+           "push_clear"]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -587,3 +588,61 @@ def _arc_points(pose: Pose2D, v: float, w: float, sim_time: float, sim_dt: float
         [pose.x + r * (np.sin(th) - math.sin(pose.theta)),
          pose.y - r * (np.cos(th) - math.cos(pose.theta))]
     )
+
+
+@njit(cache=True)
+def _push_points(costs, res, ox, oy, xs, ys, radius, rounds):
+    """Move each point that is nearer than ``radius`` to a lethal cell's square straight
+    away from the nearest point of that square, out to ``radius`` (a few rounds, for
+    points between two cells)."""
+    h, w = costs.shape
+    k = int(math.ceil(radius / res)) + 1
+    for i in range(xs.shape[0]):
+        for _ in range(rounds):
+            fc = (xs[i] - ox) / res
+            fr = (ys[i] - oy) / res
+            c0 = int(math.floor(fc))
+            r0 = int(math.floor(fr))
+            best2 = (radius / res) ** 2
+            bx = 0.0
+            by = 0.0
+            found = False
+            for r in range(max(0, r0 - k), min(h, r0 + k + 1)):
+                for c in range(max(0, c0 - k), min(w, c0 + k + 1)):
+                    if costs[r, c] != 254:
+                        continue
+                    qx = min(max(fc, c), c + 1.0)
+                    qy = min(max(fr, r), r + 1.0)
+                    d2 = (fc - qx) ** 2 + (fr - qy) ** 2
+                    if d2 < best2:
+                        best2 = d2
+                        bx = qx
+                        by = qy
+                        found = True
+            if not found:
+                break
+            d = math.sqrt(best2)
+            if d < 1e-9:
+                break  # inside a lethal cell: no direction to leave by
+            s = (radius / res) / d
+            xs[i] = ox + (bx + (fc - bx) * s) * res
+            ys[i] = oy + (by + (fr - by) * s) * res
+
+
+def push_clear(costs: np.ndarray, resolution: float, origin_xy, xy, radius: float,
+               rounds: int = 4) -> np.ndarray:
+    """A copy of the points ``xy`` (N, 2) where every point whose disc of ``radius`` m
+    overlaps the square of a lethal cell (cost 254) of ``costs`` is moved straight away
+    from the nearest such square until it just clears it; other points are unchanged.
+    A point inside a lethal cell stays where it is.
+
+    >>> c = np.zeros((5, 5), np.uint8); c[2, 2] = 254  # the square 0.1 .. 0.15 m
+    >>> push_clear(c, 0.05, (0.0, 0.0), [[0.125, 0.2], [0.125, 0.3]], 0.1).round(3).tolist()
+    [[0.125, 0.25], [0.125, 0.3]]
+    """
+    pts = np.array(xy, float).reshape(-1, 2)
+    xs = np.ascontiguousarray(pts[:, 0])
+    ys = np.ascontiguousarray(pts[:, 1])
+    _push_points(np.ascontiguousarray(costs), float(resolution), float(origin_xy[0]),
+                 float(origin_xy[1]), xs, ys, float(radius) + 1e-6, int(rounds))
+    return np.column_stack([xs, ys])

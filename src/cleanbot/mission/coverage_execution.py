@@ -254,9 +254,70 @@ def _unclean_stretches(route: np.ndarray, tracker: CoverageTracker, target: np.n
     return out
 
 
+def _clear_route(nav, route: np.ndarray, slack: float = 0.0015) -> np.ndarray:
+    """``route`` with the points that come nearer to the map's obstacles than the
+    controller lets the body come (its exact footprint radius, plus ``slack``) moved out
+    to that distance — where the plan rounds a table leg on cell centres, a few
+    millimetres inside the body — so that the controller and the navigator's blockage
+    test do not refuse the route there and detour round the leg. A navigator without a
+    global costmap or an exact footprint test gets the route unchanged."""
+    from cleanbot.control.dwa import push_clear
+
+    controller = getattr(nav, "controller", None)
+    costmap = getattr(nav, "global_costmap", None)
+    radius = getattr(getattr(controller, "params", None), "clearance_radius", 0.0)
+    if costmap is None or not radius:
+        return route
+    cm = costmap.costmap
+    return push_clear(cm.data, cm.resolution, (cm.origin.x, cm.origin.y), route,
+                      radius + slack)
+
+
+def _aim_stretch(stretch: np.ndarray, tracker: CoverageTracker, target: np.ndarray, *,
+                 reach: float = 0.13, max_shift: float = 0.05, along: float = 0.06,
+                 smooth: int = 3) -> np.ndarray:
+    """``stretch`` moved sideways towards the unclean ``target`` cells beside it, so that
+    driving it again cleans them: each point moves along its normal until the farthest
+    unclean cell abreast of it (within ``along`` m ahead or behind, on the side most of
+    them lie) is within ``reach`` of it, by at most ``max_shift``; the shifts are smoothed
+    over ``2 * smooth + 1`` points. Driving the same line again would miss a cell that the
+    line passes at the very edge of the strip (or just beyond it) again."""
+    from scipy.spatial import cKDTree
+
+    miss = target & ~tracker.cleaned
+    if len(stretch) < 2 or not miss.any():
+        return stretch
+    rr, cc = np.nonzero(miss)
+    g = tracker.grid
+    ox, oy, res = g.origin.x, g.origin.y, g.resolution
+    cells = np.column_stack([ox + (cc + tracker.c0 + 0.5) * res,
+                             oy + (rr + tracker.r0 + 0.5) * res])
+    tree = cKDTree(cells)
+    tan = np.gradient(stretch, axis=0)
+    tan /= np.maximum(np.hypot(tan[:, 0], tan[:, 1]), 1e-12)[:, None]
+    nrm = np.column_stack([-tan[:, 1], tan[:, 0]])
+    shift = np.zeros(len(stretch))
+    for i, near in enumerate(tree.query_ball_point(stretch, reach + max_shift + along)):
+        if not near:
+            continue
+        rel = cells[near] - stretch[i]
+        ahead = rel @ tan[i]
+        lat = (rel @ nrm[i])[np.abs(ahead) <= along]
+        if len(lat) == 0:
+            continue
+        side = 1.0 if np.count_nonzero(lat > 0) >= np.count_nonzero(lat < 0) else -1.0
+        need = np.abs(lat[lat * side >= 0]).max() - reach
+        shift[i] = side * min(max(need, 0.0), max_shift)
+    if not shift.any():
+        return stretch
+    k = 2 * smooth + 1
+    shift = np.convolve(np.pad(shift, smooth, mode="edge"), np.ones(k) / k, mode="valid")
+    return stretch + shift[:, None] * nrm
+
+
 def execute_plan(nav, plan, tracker: CoverageTracker | None = None, *, grid=None,
                  max_resumes: int = 8, spacing: float = 0.05, skip: float = 0.5,
-                 mop_up: bool | int = 3) -> CoverageRun:
+                 mop_up: bool | int = 3, aim: bool = True) -> CoverageRun:
     """Drive ``plan`` (a :class:`~cleanbot.coverage.planner.CoveragePlan`) with ``nav``.
 
     When the navigator gives up part-way, the route is resumed ``skip`` m beyond where the
@@ -269,7 +330,8 @@ def execute_plan(nav, plan, tracker: CoverageTracker | None = None, *, grid=None
     With ``mop_up`` rounds (and a tracker), the stretches of the route whose cleaning strip
     is still partly unclean after the route (skipped round a person, a detour, a resume)
     are driven again afterwards, nearest first, until a round gains next to nothing
-    (``False``: none).
+    (``False``: none) — with ``aim``, each moved sideways towards the cells it left unclean
+    (:func:`_aim_stretch`), within the body's clearance of the map's obstacles.
     """
     from cleanbot.core.errors import ConfigError
 
@@ -281,7 +343,7 @@ def execute_plan(nav, plan, tracker: CoverageTracker | None = None, *, grid=None
     results = []
     to_start = nav.navigate_to(Pose2D(plan.start.x, plan.start.y, plan.start.theta))
     results.append(to_start)
-    route = densify(np.asarray(plan.route, float), spacing)
+    route = _clear_route(nav, densify(np.asarray(plan.route, float), spacing))
     k = 0
     resumes = total_resumes = 0
     if to_start.reason != "fell":
@@ -304,12 +366,18 @@ def execute_plan(nav, plan, tracker: CoverageTracker | None = None, *, grid=None
             k = min(len(route) - 1, max(k_at, k + 1) + step)
             if k >= len(route) - 2:
                 break
+    # the route itself decides success; mop-up passes after it are a bonus
+    route_done = bool(results[-1].succeeded and len(results) >= 2)
     rounds = int(mop_up)  # True: one round
     fell = results[-1].reason == "fell"
     while rounds > 0 and tracker is not None and not fell:
         rounds -= 1
         before = tracker.coverage(reg.A)
-        for stretch in _unclean_stretches(route, tracker, reg.A, nav.pose):
+        for stretch in _unclean_stretches(route, tracker, reg.A, nav.pose, min_missed=1,
+                                          min_points=2):
+            if aim:
+                # towards what is still unclean, as near the walls as the body may come
+                stretch = _clear_route(nav, _aim_stretch(stretch, tracker, reg.A))
             res = nav.follow_path(stretch)
             results.append(res)
             if res.reason == "fell":
@@ -322,7 +390,6 @@ def execute_plan(nav, plan, tracker: CoverageTracker | None = None, *, grid=None
     if tracker is None:
         tracker = CoverageTracker(grid, plan.cleaning_width, reg.window)
         tracker.add_path(driven)
-    last = results[-1]
     return CoverageRun(
         coverage=tracker.coverage(reg.A),
         cleaned=tracker.cleaned.copy(),
@@ -331,7 +398,7 @@ def execute_plan(nav, plan, tracker: CoverageTracker | None = None, *, grid=None
         distance=float(sum(r.distance for r in results)),
         duration=float(sum(r.duration for r in results)),
         collisions=int(sum(r.collisions for r in results)),
-        succeeded=bool(last.succeeded and len(results) >= 2),
+        succeeded=route_done and not fell,
         reasons=[r.reason for r in results if r.reason],
         resumes=total_resumes,
     )
