@@ -86,13 +86,22 @@ class Pose2D:
         return np.array([[c, -s, self.x], [s, c, self.y], [0.0, 0.0, 1.0]])
 
 
-def transform_points(pose: Pose2D, pts: np.ndarray) -> np.ndarray:
-    """Apply ``pose`` to an (N, 2) array of points in its child frame."""
-    c, s = math.cos(pose.theta), math.sin(pose.theta)
+def transform_points(pose, pts: np.ndarray) -> np.ndarray:
+    """Apply ``pose`` (a :class:`Pose2D` or an ``(x, y, theta)`` array) to an (N, 2) array
+    of points in its child frame.
+
+    >>> transform_points(np.array([1.0, 0.0, math.pi / 2]), [[1.0, 0.0]]).round(6).tolist()
+    [[1.0, 1.0]]
+    """
+    if isinstance(pose, Pose2D):
+        x, y, th = pose.x, pose.y, pose.theta
+    else:
+        x, y, th = float(pose[0]), float(pose[1]), float(pose[2])
+    c, s = math.cos(th), math.sin(th)
     pts = np.asarray(pts, dtype=float)
     out = np.empty_like(pts)
-    out[:, 0] = pose.x + c * pts[:, 0] - s * pts[:, 1]
-    out[:, 1] = pose.y + s * pts[:, 0] + c * pts[:, 1]
+    out[:, 0] = x + c * pts[:, 0] - s * pts[:, 1]
+    out[:, 1] = y + s * pts[:, 0] + c * pts[:, 1]
     return out
 
 

@@ -5,16 +5,16 @@ The boundary is the iso-line of the clearance field (distance from a cell centre
 nearest blocked cell's edge) at the robot's body radius plus a margin, traced with
 marching squares at sub-cell precision; every closed loop is one wall or one obstacle
 outline. The planner drives only the stretches of the loops that clean something the
-lanes missed (:func:`ring_runs` over the loop's points); :func:`join_loops` joins whole
-loops greedily: from where the robot is, go to the nearest point of the nearest loop not
-yet driven, drive round it back to that point.
+lanes missed (:func:`ring_runs` over the loop's points); :func:`join_pieces` orders them
+greedily: from where the robot is, go to the nearest end of the nearest stretch not yet
+driven (for a whole loop, its nearest point, and round back to it).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["edge_loops", "join_loops", "loop_from", "ring_runs", "resample_loop"]
+__all__ = ["edge_loops", "join_pieces", "loop_from", "ring_runs", "resample_loop"]
 
 
 def edge_loops(clearance: np.ndarray, level: float, *, min_length: float = 0.0,
@@ -65,23 +65,34 @@ def loop_from(loop: np.ndarray, point) -> np.ndarray:
     return np.vstack([ring, ring[:1]])
 
 
-def join_loops(loops: list[np.ndarray], start) -> list[np.ndarray]:
-    """The loops in driving order, each re-started at its point nearest to where the
-    previous one ended (the first: nearest to ``start``)."""
-    left = list(range(len(loops)))
+def join_pieces(pieces: list[np.ndarray], start) -> list[np.ndarray]:
+    """The pieces of an edge pass in greedy nearest-first driving order from ``start``: an
+    open piece is driven from its nearer end, a closed loop (first point = last) from its
+    point nearest to where the previous piece ended, and round back to it.
+
+    >>> a = np.array([[5.0, 0.0], [6.0, 0.0]]); b = np.array([[2.0, 0.0], [1.0, 0.0]])
+    >>> [p[0].tolist() for p in join_pieces([a, b], (0.0, 0.0))]
+    [[1.0, 0.0], [5.0, 0.0]]
+    """
+    left = list(range(len(pieces)))
     cur = np.asarray(start, float)
     out = []
     while left:
-        best, best_d = -1, np.inf
+        best, best_d, best_p = -1, np.inf, None
         for i in left:
-            ring = loops[i]
-            d = float(np.min(np.hypot(ring[:, 0] - cur[0], ring[:, 1] - cur[1])))
+            p = pieces[i]
+            if np.allclose(p[0], p[-1]):
+                d, cand = float(np.min(np.hypot(p[:, 0] - cur[0], p[:, 1] - cur[1]))), None
+            else:
+                d0 = float(np.hypot(*(p[0] - cur)))
+                d1 = float(np.hypot(*(p[-1] - cur)))
+                d, cand = (d0, p) if d0 <= d1 else (d1, p[::-1])
             if d < best_d:
-                best, best_d = i, d
+                best, best_d, best_p = i, d, cand
         left.remove(best)
-        loop = loop_from(loops[best], cur)
-        out.append(loop)
-        cur = loop[-1]
+        piece = best_p if best_p is not None else loop_from(pieces[best], cur)
+        out.append(piece)
+        cur = piece[-1]
     return out
 
 

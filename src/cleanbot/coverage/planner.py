@@ -37,7 +37,7 @@ from scipy import ndimage
 from cleanbot.core.errors import ConfigError, PlanningError
 from cleanbot.core.geometry import Pose2D
 from cleanbot.coverage.decomposition import RotatedGrid, decompose, dominant_direction, row_runs
-from cleanbot.coverage.edge import edge_loops
+from cleanbot.coverage.edge import edge_loops, join_pieces
 from cleanbot.coverage.narrow import NarrowSpace, find_narrow_spaces
 from cleanbot.coverage.ordering import order_cells
 from cleanbot.coverage.regions import CoverageRegions, Window, coverage_regions, erode
@@ -419,7 +419,7 @@ def _candidate_angles(blocked: np.ndarray, grid_yaw: float, params: CoveragePara
 # ---------------------------------------------------------------------------------------
 def _setup(grid, zone, robot, start, keepout, params, costmap):
     from cleanbot.maps.costmap import global_costmap
-    from cleanbot.maps.layers.keepout import KeepoutZone, rasterize_zones
+    from cleanbot.maps.layers.keepout import as_zones, rasterize_zones
 
     if isinstance(zone, np.ndarray) and zone.dtype == bool:
         if zone.shape != grid.shape:
@@ -431,8 +431,7 @@ def _setup(grid, zone, robot, start, keepout, params, costmap):
     else:
         z = Zone.of(zone)
         zmask = zone_mask(z, grid)
-    keep = tuple(k if isinstance(k, KeepoutZone) else KeepoutZone(np.asarray(k, float))
-                 for k in keepout)
+    keep = as_zones(keepout)
     kmask = rasterize_zones(keep, grid) if keep else None
     width = float(robot.cleaning_width)
     radius = float(robot.body_radius)
@@ -602,7 +601,6 @@ def _without_small_obstacles(regions: CoverageRegions, plan_mask: np.ndarray, ra
     hole[0] = np.inf
     big_group = np.unique(groups[(hole[groups] > params.small_hole_area) & (labels > 0)])
     small[np.unique(labels[np.isin(groups, big_group) & (labels > 0)])] = False
-    small[0] = False
     if not small.any():
         return plan_mask
     free = regions.free | small[labels]
@@ -703,7 +701,7 @@ def _edge_segments(regions, reach, frame: _Frame, transits: _Transits, robot, pa
         cur = pieces[0][0]
     out: list[tuple[str, np.ndarray]] = []
     first = not segments
-    for piece in _order_pieces(pieces, cur):
+    for piece in join_pieces(pieces, cur):
         if not first:
             link = transits.link(cur, piece[0])
             if link is None:
@@ -711,33 +709,6 @@ def _edge_segments(regions, reach, frame: _Frame, transits: _Transits, robot, pa
             out.append(("transit", link))
         first = False
         out.append(("edge", piece))
-        cur = piece[-1]
-    return out
-
-
-def _order_pieces(pieces: list[np.ndarray], start) -> list[np.ndarray]:
-    """Greedy nearest-first order of edge pieces from ``start``: an open piece is driven
-    from its nearer end, a closed loop from its point nearest to where the robot is."""
-    from cleanbot.coverage.edge import loop_from
-
-    left = list(range(len(pieces)))
-    cur = np.asarray(start, float)
-    out = []
-    while left:
-        best, best_d, best_p = -1, np.inf, None
-        for i in left:
-            p = pieces[i]
-            if np.allclose(p[0], p[-1]):
-                d, cand = float(np.min(np.hypot(p[:, 0] - cur[0], p[:, 1] - cur[1]))), None
-            else:
-                d0 = float(np.hypot(*(p[0] - cur)))
-                d1 = float(np.hypot(*(p[-1] - cur)))
-                d, cand = (d0, p) if d0 <= d1 else (d1, p[::-1])
-            if d < best_d:
-                best, best_d, best_p = i, d, cand
-        left.remove(best)
-        piece = best_p if best_p is not None else loop_from(pieces[best], cur)
-        out.append(piece)
         cur = piece[-1]
     return out
 

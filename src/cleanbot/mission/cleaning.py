@@ -38,10 +38,9 @@ def zone_coverage(grid, zone: np.ndarray, cleaned: np.ndarray, robot, keepout=()
     zone's free cells within half a cleaning width of where the robot's centre may go,
     outside the ``keepout`` zones (no-go zones, drop-offs the cliff sensors found)."""
     from cleanbot.coverage.regions import coverage_regions
-    from cleanbot.maps.layers.keepout import KeepoutZone, rasterize_zones
+    from cleanbot.maps.layers.keepout import as_zones, rasterize_zones
 
-    keep = tuple(k if isinstance(k, KeepoutZone) else KeepoutZone(np.asarray(k, float))
-                 for k in keepout)
+    keep = as_zones(keepout)
     reg = coverage_regions(grid.free_mask(), zone, grid.resolution,
                            body_radius=robot.body_radius, cleaning_width=robot.cleaning_width,
                            keepout=rasterize_zones(keep, grid) if keep else None)

@@ -346,6 +346,7 @@ def execute_plan(nav, plan, tracker: CoverageTracker | None = None, *, grid=None
     route = _clear_route(nav, densify(np.asarray(plan.route, float), spacing))
     k = 0
     resumes = total_resumes = 0
+    step = int(round(skip / spacing))
     if to_start.reason != "fell":
         while True:
             rest = route[k:]
@@ -358,7 +359,6 @@ def execute_plan(nav, plan, tracker: CoverageTracker | None = None, *, grid=None
             # pick the route up right after the blockage: the robot got to ``k_at``, what
             # stopped it lies within the navigator's look-ahead beyond
             k_at = _reached_index(route, res.driven, k)
-            step = int(round(skip / spacing))
             # only resumes that got nowhere count towards giving up: a lane blocked by a
             # pet now and then must not cost the rest of the room
             resumes = 0 if k_at >= k + step else resumes + 1

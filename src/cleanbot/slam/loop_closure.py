@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cleanbot.core.errors import ConfigError
-from cleanbot.core.geometry import compose_arrays, relative_arrays, wrap_angle
+from cleanbot.core.geometry import compose_arrays, relative_arrays, transform_points, wrap_angle
 from cleanbot.slam.scan_matching import LikelihoodGrid, ScanMatcher, ScanMatcherParams
 
 __all__ = ["LoopClosureParams", "Submap", "LoopConstraint", "LoopCloser"]
@@ -200,7 +200,7 @@ class LoopCloser:
             ids = sm.node_ids
             sm.anchor = ids[len(ids) // 2]
             sm.anchor_pose = poses[sm.anchor].copy()
-            world = [_to_world(poses[k], points[k]) for k in ids]
+            world = [transform_points(poses[k], points[k]) for k in ids]
             pts = np.concatenate(world) if world else np.zeros((0, 2))
             lk = None
             if links is not None:
@@ -291,14 +291,6 @@ class LoopCloser:
     def clear_pending(self) -> None:
         """Forget unconfirmed matches (after the graph changed)."""
         self._pending.clear()
-
-
-def _to_world(pose: np.ndarray, pts: np.ndarray) -> np.ndarray:
-    c, s = math.cos(pose[2]), math.sin(pose[2])
-    out = np.empty_like(pts)
-    out[:, 0] = pose[0] + c * pts[:, 0] - s * pts[:, 1]
-    out[:, 1] = pose[1] + s * pts[:, 0] + c * pts[:, 1]
-    return out
 
 
 def _correction(target: np.ndarray, current: np.ndarray) -> np.ndarray:

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cleanbot.core.errors import ConfigError
-from cleanbot.core.geometry import Pose2D, compose_arrays, relative_arrays
+from cleanbot.core.geometry import Pose2D, compose_arrays, relative_arrays, transform_points
 from cleanbot.core.types import LaserScan
 from cleanbot.maps.grid import OccupancyGrid
 from cleanbot.slam.loop_closure import LoopCloser, LoopClosureParams
@@ -377,7 +377,7 @@ class Mapper:
             world = [self._world_points(k) for k in ids]
         pts = np.concatenate(world) if world else np.zeros((0, 2))
         # the scan at the prediction, grown by the window and the rotation it allows
-        here = _to_world(center, scan_pts)
+        here = transform_points(center, scan_pts)
         box = (min(here[:, 0].min(), center[0]) - margin, max(here[:, 0].max(), center[0]) + margin,
                min(here[:, 1].min(), center[1]) - margin, max(here[:, 1].max(), center[1]) + margin)
         if len(pts):
@@ -398,14 +398,14 @@ class Mapper:
         """Node ``k``'s matching points in the world at its current pose (cached)."""
         w = self._world.get(k)
         if w is None:
-            w = self._world[k] = _to_world(self._poses[k], self._points[k])
+            w = self._world[k] = transform_points(self._poses[k], self._points[k])
         return w
 
     def _world_surface(self, k: int) -> np.ndarray:
         """Node ``k``'s surface points in the world at its current pose (cached)."""
         w = self._world_surf.get(k)
         if w is None:
-            w = self._world_surf[k] = _to_world(self._poses[k], self._surfaces[k][0])
+            w = self._world_surf[k] = transform_points(self._poses[k], self._surfaces[k][0])
         return w
 
     def _match(self, pts: np.ndarray, odom: np.ndarray, uncertain: bool):
@@ -441,7 +441,7 @@ class Mapper:
         p = self.params
         n = self.num_nodes
         ids = range(max(0, n - p.local_map_nodes), n)
-        world = _to_world(pred, pts)
+        world = transform_points(pred, pts)
         sensors = compose_arrays(self._poses[list(ids)], self._offset)
         reach = np.array([self._reach[k] for k in ids]) - 2.0 * p.resolution
         d2 = ((world[:, None, :] - sensors[None, :, :2]) ** 2).sum(-1)
@@ -575,17 +575,4 @@ def _thin(pts: np.ndarray, voxel: float) -> np.ndarray:
 
 def _offset_points(offset: np.ndarray, pts: np.ndarray) -> np.ndarray:
     """Sensor-frame points in the body frame (``offset``: the sensor's pose in it)."""
-    if not np.any(offset != 0.0):
-        return pts
-    c, s = math.cos(offset[2]), math.sin(offset[2])
-    return np.column_stack([offset[0] + c * pts[:, 0] - s * pts[:, 1],
-                            offset[1] + s * pts[:, 0] + c * pts[:, 1]])
-
-
-def _to_world(pose: np.ndarray, pts: np.ndarray) -> np.ndarray:
-    c, s = math.cos(pose[2]), math.sin(pose[2])
-    out = np.empty_like(pts)
-    out[:, 0] = pose[0] + c * pts[:, 0] - s * pts[:, 1]
-    out[:, 1] = pose[1] + s * pts[:, 0] + c * pts[:, 1]
-    return out
-
+    return transform_points(offset, pts) if np.any(offset != 0.0) else pts

@@ -23,7 +23,7 @@ from cleanbot.maps.costmap import CellBounds, Costmap2D, ScanObservation
 from cleanbot.maps.costs import LETHAL_OBSTACLE
 from cleanbot.maps.raytrace import supercover_cells
 
-__all__ = ["KeepoutZone", "KeepoutLayer", "rasterize_zones", "supercover_line"]
+__all__ = ["KeepoutZone", "KeepoutLayer", "as_zones", "rasterize_zones", "supercover_line"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -163,6 +163,12 @@ class KeepoutLayer:
 
     def reset(self) -> None:
         self._dirty = True
+
+
+def as_zones(zones: Iterable) -> tuple[KeepoutZone, ...]:
+    """``zones`` as :class:`KeepoutZone` objects (zones, or point lists: 3+ points a
+    polygon, 2 a virtual wall)."""
+    return tuple(_as_zone(z) for z in zones)
 
 
 def _as_zone(z) -> KeepoutZone:
