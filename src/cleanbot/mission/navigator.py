@@ -533,21 +533,16 @@ class Navigator:
             now = self._last_obs.time
             if self._last_obs.done:
                 return self._finish(result, False, "fell", t0, driven, collisions0)
-            if self._cliff_pending:
-                # safety first: back away from the drop-off, then plan anew around it
-                self._cliff_pending = False
-                active = BackUp(distance=0.15, speed=min(0.1, self.robot.max_linear_speed))
+            # safety first: back away from a drop-off (then plan anew around it), or off
+            # something unseen that stopped the body (it is now marked)
+            backoffs = [("cliff", 0.15, 0.1)] if self._cliff_pending else []
+            backoffs += [("bump", 0.08, 0.06)] if self._bump_pending else []
+            self._cliff_pending = self._bump_pending = False
+            for name, distance, speed in backoffs:
+                active = BackUp(distance=distance,
+                                speed=min(speed, self.robot.max_linear_speed))
                 active.start(pose, now)
-                result.recoveries.append("cliff")
-                path = None
-                if follower is not None:
-                    follower.detour = None
-            if self._bump_pending:
-                # something unseen stopped the body: back off it (it is now marked)
-                self._bump_pending = False
-                active = BackUp(distance=0.08, speed=min(0.06, self.robot.max_linear_speed))
-                active.start(pose, now)
-                result.recoveries.append("bump")
+                result.recoveries.append(name)
                 path = None
                 if follower is not None:
                     follower.detour = None
