@@ -91,3 +91,11 @@ def test_unknown_room_lists_the_known_ones(tmp_path):
     ex = MissionExecutive(tmp_path, MissionParams(world=WORLD, rooms=("attic",), record_bag=False))
     state = ex.run()
     assert any("attic" in f["reason"] and "west" in f["reason"] for f in state.failures)
+
+
+def test_a_new_mission_does_not_take_an_earlier_ones_cleaning(tmp_path):
+    np.save(tmp_path / "cleaned.npy", np.ones((4, 4), bool))
+    ex = MissionExecutive(tmp_path, MissionParams(world=WORLD, record_bag=False))
+    state = ex.run(stop=lambda s: True)  # pause at the first save point, before cleaning
+    assert state.status == "paused" and state.step != "clean"
+    assert not (tmp_path / "cleaned.npy").exists()

@@ -274,6 +274,9 @@ class MissionExecutive:
         self.out.mkdir(parents=True, exist_ok=True)
         s = self.state
         s.sessions += 1
+        if s.sessions == 1:
+            # a new mission in a folder an earlier one used: its cleaning is not ours
+            (self.out / "cleaned.npy").unlink(missing_ok=True)
         start = Pose2D(*s.true_pose) if s.true_pose is not None else None
         self.sim = Simulator(self.world, self.robot, seed=self.params.seed + s.sessions - 1,
                              start=start, actors=self.params.actors)
