@@ -129,6 +129,7 @@ class InflationLayer:
         self._resolution = 0.0
         self.cell_inflation_radius = 0
         self._lut = np.zeros(1, np.uint8)
+        self._edge_cache = None  # (window key, sources, costs) of the last edge update
 
     def match_size(self, master: Costmap2D) -> None:
         if master.resolution == self._resolution:
@@ -173,7 +174,17 @@ class InflationLayer:
             slice(bounds.c0 - src.c0, bounds.c1 - src.c0),
         )
         if self.params.measure_to_edge:
-            cost = self._edge_costs(sources, inner, master.resolution)
+            # the costs follow from the sources alone: a window whose sources have not
+            # changed since the last update (a robot standing still or driving along
+            # static walls) takes the costs computed then
+            key = (src.r0, src.c0, bounds.r0, bounds.c0, bounds.r1, bounds.c1,
+                   master.resolution)
+            cached = self._edge_cache
+            if cached is not None and cached[0] == key and np.array_equal(cached[1], sources):
+                cost = cached[2]
+            else:
+                cost = self._edge_costs(sources, inner, master.resolution)
+                self._edge_cache = (key, sources, cost)
             if cost is None:
                 return
         else:

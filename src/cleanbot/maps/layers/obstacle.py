@@ -87,8 +87,7 @@ def _bresenham(grid, x0, y0, x1, y1, max_length, min_length, value, box):
         end = min(int(scale * adx), adx)
         err = adx // 2
         for _ in range(end):
-            grid[y, x] = value
-            _touch(box, y, x)
+            _put(grid, box, y, x, value)
             x += sx
             err += ady
             if err >= adx:
@@ -98,15 +97,22 @@ def _bresenham(grid, x0, y0, x1, y1, max_length, min_length, value, box):
         end = min(int(scale * ady), ady)
         err = ady // 2
         for _ in range(end):
-            grid[y, x] = value
-            _touch(box, y, x)
+            _put(grid, box, y, x, value)
             y += sy
             err += adx
             if err >= ady:
                 x += sx
                 err -= ady
-    grid[y, x] = value
-    _touch(box, y, x)
+    _put(grid, box, y, x, value)
+
+
+@njit(cache=True)
+def _put(grid, box, r, c, value):
+    """Set one cell; ``box`` grows only over cells whose value changed, so that the
+    costmap recomputes (and re-inflates) only where the layer really changed."""
+    if grid[r, c] != value:
+        grid[r, c] = value
+        _touch(box, r, c)
 
 
 @njit(cache=True)
@@ -162,10 +168,7 @@ def _mark(grid, ex, ey, value, box):
     h, w = grid.shape
     for i in range(ex.shape[0]):
         if 0.0 <= ex[i] < w and 0.0 <= ey[i] < h:
-            c = int(ex[i])
-            r = int(ey[i])
-            grid[r, c] = value
-            _touch(box, r, c)
+            _put(grid, box, int(ey[i]), int(ex[i]), value)
 
 
 def raytrace_line(
@@ -321,7 +324,10 @@ class ObstacleLayer:
             return b
         x, y = grid.cell_to_world(np.arange(b.r0, b.r1)[:, None], np.arange(b.c0, b.c1)[None, :])
         inside = (x - pose.x) ** 2 + (y - pose.y) ** 2 <= rad * rad
-        grid.data[b.slices][inside] = FREE_SPACE
+        window = grid.data[b.slices]
+        if not np.any(window[inside] != FREE_SPACE):
+            return CellBounds.empty()  # nothing under the robot to clear: nothing changed
+        window[inside] = FREE_SPACE
         return b
 
     def update_costs(self, master: Costmap2D, bounds: CellBounds) -> None:
