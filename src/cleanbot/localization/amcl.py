@@ -416,6 +416,7 @@ class Amcl:
         self._bad_streak = 0
         self._bad_from = 0
         self._anchor: Pose2D | None = None  # map→odom when last localized (tracking)
+        self._last_m2o: Pose2D | None = None  # map→odom at the last tracking update
 
     # ------------------------------------------------------------------ set-up
     def check_pose(self, pose: Pose2D) -> None:
@@ -486,7 +487,7 @@ class Amcl:
 
     def _enter_global(self, incumbent: Pose2D | None, window_from: int | None = None) -> None:
         self.mode = "global"
-        self._anchor = None
+        self._anchor = self._last_m2o = None
         self.hypotheses.clear()
         self._incumbent = None if incumbent is None else incumbent.as_array()
         self._window_from = self.n_updates + 1 if window_from is None else int(window_from)
@@ -496,6 +497,7 @@ class Amcl:
         self._force_update = True
 
     def _reset(self, parts: np.ndarray) -> None:
+        self._last_m2o = None  # a new cloud: no jump to watch for against the old one
         self.particles = np.ascontiguousarray(parts, dtype=float)
         self.weights = np.full(len(parts), 1.0 / len(parts))
         self._force_update = True
@@ -616,6 +618,7 @@ class Amcl:
             self._estimate = est
             return est
         self._map_to_odom = pose @ odom.inverse()
+        self._last_m2o = self._map_to_odom
         if status == "localized":
             self._anchor = self._map_to_odom
         est = LocalizationEstimate(
@@ -630,13 +633,17 @@ class Amcl:
                odom: Pose2D) -> tuple[Pose2D, int] | None:
         """``(incumbent, first update to score on)`` when tracking should be re-checked."""
         p = self.params
-        if self._anchor is not None and status == "localized":
-            predicted = self._anchor @ odom
+        # the cloud jumped away from where it was last localized, or from where it was
+        # at the last update whatever the status (recovery particles took over — while
+        # uncertain too, e.g. with a person hiding the walls, when a look-alike place can
+        # win): not trusted unchecked, and the scans before this one may come from before
+        # a kidnapping
+        for ref in (self._anchor if status == "localized" else None, self._last_m2o):
+            if ref is None:
+                continue
+            predicted = ref @ odom
             if (predicted.distance_to(pose) > p.jump_xy
                     or abs(wrap_angle(predicted.theta - pose.theta)) > p.jump_yaw):
-                # the cloud jumped away from where it was last localized (recovery
-                # particles took over): not trusted unchecked, and the scans before this
-                # one may come from before a kidnapping
                 return predicted, self.n_updates
         if math.isfinite(fit) and fit < p.fit_lost:
             if self._bad_streak == 0:
@@ -798,6 +805,7 @@ class Amcl:
         self._map_to_odom = pose @ odom.inverse()
         status = self._status(fit, cov)
         self._anchor = self._map_to_odom if status == "localized" else None
+        self._last_m2o = self._map_to_odom
         return LocalizationEstimate(
             pose=pose, covariance=cov, map_to_odom=self._map_to_odom, status=status,
             n_particles=self.n_particles, stamp=stamp, fit=fit, updated=True,

@@ -88,7 +88,8 @@ def open_spot(grid, mask: np.ndarray):
 def clean_rooms(nav, grid, robot, rooms: Sequence[tuple[str, np.ndarray]], *, cleaned,
                 keepout=(), on_room: Callable[[RoomResult], None] | None = None,
                 on_plan: Callable | None = None, head: CleaningHead | None = None,
-                params=None) -> list[RoomResult]:
+                params=None, retry: bool = True,
+                on_retry: Callable[[RoomResult], None] | None = None) -> list[RoomResult]:
     """Clean ``rooms`` (name, map mask) in the given order with ``nav``.
 
     ``cleaned`` is the map-sized mask of cells already clean (updated by whoever tracks the
@@ -98,40 +99,72 @@ def clean_rooms(nav, grid, robot, rooms: Sequence[tuple[str, np.ndarray]], *, cl
     room's plan before it is driven, ``on_room(result)`` after each room. With a ``head``,
     the brushes are off on the way to each room's first lane and on along its route.
     ``params`` are the planner's :class:`~cleanbot.coverage.planner.CoverageParams`.
-    """
-    from cleanbot.coverage.planner import plan_coverage
-    from cleanbot.mission.coverage_execution import execute_plan
 
+    With ``retry``, a room whose route could not be driven to its end (someone stood in
+    the way) is tried once more after all the others, on what is still dirty in it — by
+    then whoever blocked it has usually moved on; ``on_retry(result)`` follows with the
+    room's updated result (reasons, distance and coverage of both tries).
+    """
     results = []
+    fell = False
     for name, mask in rooms:
         res = RoomResult(name=name, coverage=0.0, succeeded=False)
-        try:
-            start = nav.pose if nav.pose is not None else None
-            plan = plan_coverage(grid, mask & ~cleaned, robot, start=start, keepout=keepout,
-                                 params=params)
-        except CleanbotError as e:
-            res.error = str(e)
-        else:
-            res.skipped = [s.as_dict() for s in plan.skipped]
-            if on_plan is not None:
-                on_plan(plan)
-            if head is not None:
-                head.on = False
-                nav.navigate_to(plan.start)  # to the first lane, brushes off
-                head.on = True
-            run = execute_plan(nav, plan, grid=grid)
-            if head is not None:
-                head.on = False
-            res.succeeded = run.succeeded
-            res.reasons = list(run.reasons)
-            res.distance = run.distance
-        res.coverage = zone_coverage(grid, mask, cleaned, robot, keepout)
+        _clean_room(nav, grid, robot, res, mask, cleaned, keepout, on_plan, head, params)
         results.append(res)
         if on_room is not None:
             on_room(res)
-        if getattr(nav.io, "done", False):
+        fell = bool(getattr(nav.io, "done", False))
+        if fell:
             break  # the robot fell: nothing more to do
+    if not retry or fell:
+        return results
+    masks = dict(rooms)
+    for res in results:
+        if res.succeeded or res.error is not None:
+            continue
+        again = RoomResult(name=res.name, coverage=0.0, succeeded=False)
+        _clean_room(nav, grid, robot, again, masks[res.name], cleaned, keepout, on_plan,
+                    head, params)
+        res.reasons += ["retry"] + again.reasons
+        res.distance += again.distance
+        res.coverage = again.coverage
+        res.succeeded = again.error is None and again.succeeded
+        if on_retry is not None:
+            on_retry(res)
+        if getattr(nav.io, "done", False):
+            break
     return results
+
+
+def _clean_room(nav, grid, robot, res: RoomResult, mask, cleaned, keepout, on_plan, head,
+                params) -> None:
+    """Plan ``mask`` minus what is ``cleaned``, drive it, and fill in ``res``."""
+    from cleanbot.coverage.planner import plan_coverage
+    from cleanbot.mission.coverage_execution import execute_plan
+
+    # the drop-offs and bumps the navigator marked while cleaning the rooms before count
+    keepout = getattr(nav, "keepout_zones", keepout)
+    try:
+        start = nav.pose if nav.pose is not None else None
+        plan = plan_coverage(grid, mask & ~cleaned, robot, start=start, keepout=keepout,
+                             params=params)
+    except CleanbotError as e:
+        res.error = str(e)
+    else:
+        res.skipped = [s.as_dict() for s in plan.skipped]
+        if on_plan is not None:
+            on_plan(plan)
+        if head is not None:
+            head.on = False
+            nav.navigate_to(plan.start)  # to the first lane, brushes off
+            head.on = True
+        run = execute_plan(nav, plan, grid=grid)
+        if head is not None:
+            head.on = False
+        res.succeeded = run.succeeded
+        res.reasons = list(run.reasons)
+        res.distance = run.distance
+    res.coverage = zone_coverage(grid, mask, cleaned, robot, keepout)
 
 
 def cleaning_navigator(robot_io, grid, robot, *, keepout=(), pose_source=None,

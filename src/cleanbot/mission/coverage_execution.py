@@ -273,6 +273,13 @@ def _clear_route(nav, route: np.ndarray, slack: float = 0.0015) -> np.ndarray:
                       radius + slack)
 
 
+def _reachable(nav, route: np.ndarray) -> np.ndarray:
+    """Which points of ``route`` the navigator can get to on the map and the keepout
+    zones (all, for a navigator that cannot tell)."""
+    test = getattr(nav, "reachable_points", None)
+    return np.ones(len(route), bool) if test is None else np.asarray(test(route), bool)
+
+
 def _aim_stretch(stretch: np.ndarray, tracker: CoverageTracker, target: np.ndarray, *,
                  reach: float = 0.13, max_shift: float = 0.05, along: float = 0.06,
                  smooth: int = 3) -> np.ndarray:
@@ -347,14 +354,36 @@ def execute_plan(nav, plan, tracker: CoverageTracker | None = None, *, grid=None
     k = 0
     resumes = total_resumes = 0
     step = int(round(skip / spacing))
+    route_done = False
+    # the route is driven in the pieces the robot can get to on the map and the keepout
+    # zones: floor beyond a drop-off the cliff sensors found since the plan was made (the
+    # map shows it as floor) is left out rather than tried again and again
+    reach = _reachable(nav, route)
     if to_start.reason != "fell":
         while True:
-            rest = route[k:]
-            if len(rest) < 2:
+            ahead = np.flatnonzero(reach[k:])
+            if len(ahead) == 0:
+                # the rest lies beyond a drop-off: done if any of the route was driven
+                route_done = any(r.succeeded for r in results[1:])
                 break
+            k += int(ahead[0])
+            cut = np.flatnonzero(~reach[k:])
+            end = k + int(cut[0]) if len(cut) else len(route)
+            rest = route[k:end]
+            if len(rest) < 2:
+                k = end
+                continue
             res = nav.follow_path(rest)
             results.append(res)
-            if res.succeeded or res.reason == "fell" or resumes >= max_resumes:
+            if res.reason == "fell":
+                break
+            if res.succeeded:
+                if end >= len(route):
+                    route_done = True
+                    break
+                k = end
+                continue
+            if resumes >= max_resumes:
                 break
             # pick the route up right after the blockage: the robot got to ``k_at``, what
             # stopped it lies within the navigator's look-ahead beyond
@@ -366,8 +395,8 @@ def execute_plan(nav, plan, tracker: CoverageTracker | None = None, *, grid=None
             k = min(len(route) - 1, max(k_at, k + 1) + step)
             if k >= len(route) - 2:
                 break
+            reach = _reachable(nav, route)  # with what the sensors marked meanwhile
     # the route itself decides success; mop-up passes after it are a bonus
-    route_done = bool(results[-1].succeeded and len(results) >= 2)
     rounds = int(mop_up)  # True: one round
     fell = results[-1].reason == "fell"
     while rounds > 0 and tracker is not None and not fell:
@@ -375,6 +404,11 @@ def execute_plan(nav, plan, tracker: CoverageTracker | None = None, *, grid=None
         before = tracker.coverage(reg.A)
         for stretch in _unclean_stretches(route, tracker, reg.A, nav.pose, min_missed=1,
                                           min_points=2):
+            ok = _reachable(nav, stretch)
+            if not ok.all():
+                stretch = stretch[: int(np.argmin(ok))]  # up to a drop-off found since
+            if len(stretch) < 2:
+                continue
             if aim:
                 # towards what is still unclean, as near the walls as the body may come
                 stretch = _clear_route(nav, _aim_stretch(stretch, tracker, reg.A))

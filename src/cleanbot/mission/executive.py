@@ -455,10 +455,22 @@ class MissionExecutive:
             if s.rooms_todo and not self.sim.done and self._should_stop():
                 raise _Paused
 
+        def on_retry(res):
+            # the second try's recoveries are counted; the room's failure is what is left
+            for r in res.reasons[res.reasons.index("retry") + 1:]:
+                s.recoveries[r] = s.recoveries.get(r, 0) + 1
+            s.recoveries["retry"] = s.recoveries.get("retry", 0) + 1
+            s.failures = [f for f in s.failures if f.get("room") != res.name]
+            if not res.succeeded:
+                s.failures.append({"step": "clean", "room": res.name,
+                                   "reason": ", ".join(res.reasons) or "incomplete"})
+            s.room_coverage[res.name] = round(res.coverage, 4)
+            self._save_state()
+
         rooms = [(n, self.room_map.room_mask(n)) for n in list(s.rooms_todo)]
         results = clean_rooms(nav, self.grid, self.robot, rooms, cleaned=tracker.cleaned,
                               keepout=self._keepout(), on_room=on_room, on_plan=on_plan,
-                              head=head, params=cparams)
+                              head=head, params=cparams, on_retry=on_retry)
         s.flags["room"] = False
         if self.sim.done:
             return "failed"

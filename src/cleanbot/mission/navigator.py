@@ -207,6 +207,12 @@ class Navigator:
         if self.pose is not None:
             self.local_costmap.update(self.pose)
 
+    @property
+    def keepout_zones(self) -> list:
+        """The keepout zones in force: those given, and the drop-offs and bumps marked
+        since (:class:`~cleanbot.maps.layers.keepout.KeepoutZone`)."""
+        return list(self.global_costmap.layer("keepout").zones)
+
     def add_keepout(self, points, name: str = "") -> None:
         """Forbid a polygon (3+ points) or a virtual wall (2 points) in both costmaps from
         now on — e.g. a stair drop-off the cliff sensors found."""
@@ -408,6 +414,32 @@ class Navigator:
         except PlanningError:
             return False
         return True
+
+    def reachable_points(self, xy: np.ndarray, slack: float = 0.1) -> np.ndarray:
+        """Which points of ``xy`` (N, 2) the robot can get to (within ``slack`` m) on the
+        map and the keepout zones alone — the drop-offs and bumps marked so far included:
+        points in the part of the free space the robot stands in."""
+        from scipy import ndimage
+
+        xy = np.asarray(xy, float).reshape(-1, 2)
+        if self.pose is None or len(xy) == 0:
+            return np.ones(len(xy), bool)
+        static = self._static().costmap
+        free = static.data < self.params.astar.lethal_cost
+        labels, _ = ndimage.label(free)  # 4-connected, as A* cannot cut a blocked corner
+        here = self._escape_cell(self.pose, costmap=static)
+        if here is None:
+            return np.ones(len(xy), bool)
+        r, c = static.world_to_cell(here.x, here.y)
+        mine = labels == labels[r, c]
+        k = int(math.ceil(slack / static.resolution))
+        if k > 0:
+            mine = ndimage.binary_dilation(mine, iterations=k)
+        rr, cc = static.world_to_cell(xy[:, 0], xy[:, 1])
+        inside = static.in_bounds(rr, cc)
+        out = np.zeros(len(xy), bool)
+        out[inside] = mine[rr[inside], cc[inside]]
+        return out
 
     def _escape_cell(self, pose: Pose2D, radius: float = 0.4, costmap=None) -> Pose2D | None:
         cm = costmap if costmap is not None else self.global_costmap.costmap
