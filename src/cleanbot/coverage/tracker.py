@@ -89,6 +89,24 @@ class CoverageTracker:
         self._last: tuple[float, float] | None = None
         self.poses: list[tuple[float, float]] = []
 
+    def view(self, window) -> CoverageTracker:
+        """A tracker of the cells of ``window`` (inside this one's) that shares this one's
+        arrays: what either stamps, both see (a room's run on a whole-map tracker)."""
+        r = window.r0 - self.r0
+        c = window.c0 - self.c0
+        if r < 0 or c < 0 or r + window.h > self.cleaned.shape[0] \
+                or c + window.w > self.cleaned.shape[1]:
+            raise ValueError("the window lies outside the tracked cells")
+        v = object.__new__(CoverageTracker)
+        v.grid = self.grid
+        v.r0, v.c0 = int(window.r0), int(window.c0)
+        v.cleaned = self.cleaned[r : r + window.h, c : c + window.w]
+        v.first_time = self.first_time[r : r + window.h, c : c + window.w]
+        v.radius_cells = self.radius_cells
+        v._last = None
+        v.poses = []
+        return v
+
     def _to_cells(self, x, y):
         mx, my = self.grid.world_to_map(np.atleast_1d(x), np.atleast_1d(y))
         return np.asarray(mx, float) - self.c0, np.asarray(my, float) - self.r0

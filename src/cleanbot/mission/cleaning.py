@@ -89,7 +89,8 @@ def clean_rooms(nav, grid, robot, rooms: Sequence[tuple[str, np.ndarray]], *, cl
                 keepout=(), on_room: Callable[[RoomResult], None] | None = None,
                 on_plan: Callable | None = None, head: CleaningHead | None = None,
                 params=None, retry: bool = True,
-                on_retry: Callable[[RoomResult], None] | None = None) -> list[RoomResult]:
+                on_retry: Callable[[RoomResult], None] | None = None,
+                tracker=None) -> list[RoomResult]:
     """Clean ``rooms`` (name, map mask) in the given order with ``nav``.
 
     ``cleaned`` is the map-sized mask of cells already clean (updated by whoever tracks the
@@ -99,6 +100,9 @@ def clean_rooms(nav, grid, robot, rooms: Sequence[tuple[str, np.ndarray]], *, cl
     room's plan before it is driven, ``on_room(result)`` after each room. With a ``head``,
     the brushes are off on the way to each room's first lane and on along its route.
     ``params`` are the planner's :class:`~cleanbot.coverage.planner.CoverageParams`.
+    ``tracker`` is the map-sized :class:`~cleanbot.coverage.tracker.CoverageTracker` that
+    fills ``cleaned``, if any: with it, the stretches of each room's route left unclean
+    are driven again (the mop-up of :func:`~cleanbot.mission.coverage_execution.execute_plan`).
 
     With ``retry``, a room whose route could not be driven to its end (someone stood in
     the way) is tried once more after all the others, on what is still dirty in it — by
@@ -109,7 +113,8 @@ def clean_rooms(nav, grid, robot, rooms: Sequence[tuple[str, np.ndarray]], *, cl
     fell = False
     for name, mask in rooms:
         res = RoomResult(name=name, coverage=0.0, succeeded=False)
-        _clean_room(nav, grid, robot, res, mask, cleaned, keepout, on_plan, head, params)
+        _clean_room(nav, grid, robot, res, mask, cleaned, keepout, on_plan, head, params,
+                    tracker)
         results.append(res)
         if on_room is not None:
             on_room(res)
@@ -124,7 +129,7 @@ def clean_rooms(nav, grid, robot, rooms: Sequence[tuple[str, np.ndarray]], *, cl
             continue
         again = RoomResult(name=res.name, coverage=0.0, succeeded=False)
         _clean_room(nav, grid, robot, again, masks[res.name], cleaned, keepout, on_plan,
-                    head, params)
+                    head, params, tracker)
         res.reasons += ["retry"] + again.reasons
         res.distance += again.distance
         res.coverage = again.coverage
@@ -137,7 +142,7 @@ def clean_rooms(nav, grid, robot, rooms: Sequence[tuple[str, np.ndarray]], *, cl
 
 
 def _clean_room(nav, grid, robot, res: RoomResult, mask, cleaned, keepout, on_plan, head,
-                params) -> None:
+                params, tracker=None) -> None:
     """Plan ``mask`` minus what is ``cleaned``, drive it, and fill in ``res``."""
     from cleanbot.coverage.planner import plan_coverage
     from cleanbot.mission.coverage_execution import execute_plan
@@ -158,7 +163,8 @@ def _clean_room(nav, grid, robot, res: RoomResult, mask, cleaned, keepout, on_pl
             head.on = False
             nav.navigate_to(plan.start)  # to the first lane, brushes off
             head.on = True
-        run = execute_plan(nav, plan, grid=grid)
+        view = tracker.view(plan.regions.window) if tracker is not None else None
+        run = execute_plan(nav, plan, view, grid=grid)
         if head is not None:
             head.on = False
         res.succeeded = run.succeeded

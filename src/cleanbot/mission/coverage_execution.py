@@ -388,6 +388,11 @@ def execute_plan(nav, plan, tracker: CoverageTracker | None = None, *, grid=None
             # pick the route up right after the blockage: the robot got to ``k_at``, what
             # stopped it lies within the navigator's look-ahead beyond
             k_at = _reached_index(route, res.driven, k)
+            if getattr(res, "reached", None) is not None:
+                # the navigator's own progress: it also counts detours that rejoined the
+                # route further on, which the driven path alone does not show
+                d = np.hypot(*(route[k:end] - np.asarray(res.reached, float)).T)
+                k_at = max(k_at, k + int(np.argmin(d)))
             # only resumes that got nowhere count towards giving up: a lane blocked by a
             # pet now and then must not cost the rest of the room
             resumes = 0 if k_at >= k + step else resumes + 1

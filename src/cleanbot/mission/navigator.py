@@ -108,6 +108,9 @@ class NavResult:
     replans: int = 0
     control_ms: list[float] = field(default_factory=list)
     final_pose: Pose2D = field(default_factory=Pose2D)
+    # following a path: the last point of it the robot reached (detours round a blockage
+    # that rejoined it included), None before the first
+    reached: np.ndarray | None = None
 
 
 class Navigator:
@@ -580,6 +583,7 @@ class Navigator:
                     follower.detour = None
             if follower is not None:
                 follower.advance(pose)
+                result.reached = follower.route[follower.k]
             at_end = follower is None or follower.at_end()
             if at_end and self.goal_checker.position_reached(pose, goal):
                 if not check_yaw or self.goal_checker.reached(pose, goal):
