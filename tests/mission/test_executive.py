@@ -99,3 +99,16 @@ def test_a_new_mission_does_not_take_an_earlier_ones_cleaning(tmp_path):
     state = ex.run(stop=lambda s: True)  # pause at the first save point, before cleaning
     assert state.status == "paused" and state.step != "clean"
     assert not (tmp_path / "cleaned.npy").exists()
+
+
+def test_drop_offs_found_while_cleaning_are_kept_once():
+    from cleanbot.maps.layers.keepout import KeepoutZone
+    from cleanbot.mission.executive import merge_cliff_zones
+
+    band = [[0.0, 0.0], [0.1, 0.0], [0.1, 0.02], [0.0, 0.02]]
+    zones = [KeepoutZone(np.array(band), "cliff:left"),
+             KeepoutZone(np.array([[1.0, 1.0], [2.0, 1.0], [2.0, 2.0]]), "sofa"),
+             KeepoutZone(np.array(band) + 0.00001, "cliff:right")]  # the same, rounded
+    kept = merge_cliff_zones([], zones)
+    assert kept == [band]
+    assert merge_cliff_zones(kept, zones) == [band]  # not twice

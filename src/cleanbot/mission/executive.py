@@ -28,7 +28,8 @@ import numpy as np
 from cleanbot.core.errors import CleanbotError, ConfigError
 from cleanbot.core.geometry import Pose2D
 
-__all__ = ["MissionParams", "MissionExecutive", "TRANSITIONS", "STATUS_OF_STEP"]
+__all__ = ["MissionParams", "MissionExecutive", "TRANSITIONS", "STATUS_OF_STEP",
+           "merge_cliff_zones"]
 
 #: step → {outcome → next step}; "done" ends the mission.
 TRANSITIONS: dict[str, dict[str, str]] = {
@@ -116,6 +117,23 @@ class MissionState:
 
 class _Paused(Exception):
     """Raised inside a step to pause the mission at a save point."""
+
+
+def merge_cliff_zones(kept: list, zones) -> list:
+    """``kept`` (polygons as lists of ``[x, y]``) with the drop-off marks among the keepout
+    ``zones`` (:class:`~cleanbot.maps.layers.keepout.KeepoutZone` named ``cliff:...``, as
+    the navigator names them) that it does not hold yet, rounded to the millimetre."""
+    out = [list(z) for z in kept]
+    have = {json.dumps(z) for z in out}
+    for z in zones:
+        if not z.name.startswith("cliff:"):
+            continue
+        pts = np.asarray(z.points, float).round(3).tolist()
+        key = json.dumps(pts)
+        if key not in have:
+            out.append(pts)
+            have.add(key)
+    return out
 
 
 class _Recorder:
@@ -441,7 +459,13 @@ class MissionExecutive:
 
                 self._bag.write_plan(PathMsg(plan.route), self.sim.time + self._sim_before)
 
+        def keep_cliffs():
+            # drop-offs the cliff sensors found while cleaning are kept with the mission, so
+            # that a resumed mission and the way home avoid them too
+            s.cliff_zones = merge_cliff_zones(s.cliff_zones, nav.keepout_zones)
+
         def on_room(res):
+            keep_cliffs()
             s.skipped_narrow += [{"room": res.name, **d} for d in res.skipped]
             for r in res.reasons:
                 s.recoveries[r] = s.recoveries.get(r, 0) + 1
@@ -456,6 +480,7 @@ class MissionExecutive:
                 raise _Paused
 
         def on_retry(res):
+            keep_cliffs()
             # the second try's recoveries are counted; the room's failure is what is left
             for r in res.reasons[res.reasons.index("retry") + 1:]:
                 s.recoveries[r] = s.recoveries.get(r, 0) + 1
