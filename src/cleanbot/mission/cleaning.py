@@ -133,7 +133,7 @@ def clean_rooms(nav, grid, robot, rooms: Sequence[tuple[str, np.ndarray]], *, cl
         res.reasons += ["retry"] + again.reasons
         res.distance += again.distance
         res.coverage = again.coverage
-        res.succeeded = again.error is None and again.succeeded
+        res.succeeded = again.succeeded
         if on_retry is not None:
             on_retry(res)
         if getattr(nav.io, "done", False):
@@ -148,7 +148,8 @@ def _clean_room(nav, grid, robot, res: RoomResult, mask, cleaned, keepout, on_pl
     from cleanbot.mission.coverage_execution import execute_plan
 
     # the drop-offs and bumps the navigator marked while cleaning the rooms before count
-    keepout = getattr(nav, "keepout_zones", keepout)
+    keepout = list(keepout) + [z for z in getattr(nav, "keepout_zones", ())
+                               if z.name.startswith(("cliff:", "bump"))]
     try:
         start = nav.pose if nav.pose is not None else None
         plan = plan_coverage(grid, mask & ~cleaned, robot, start=start, keepout=keepout,

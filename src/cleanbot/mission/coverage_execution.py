@@ -327,11 +327,15 @@ def execute_plan(nav, plan, tracker: CoverageTracker | None = None, *, grid=None
                  mop_up: bool | int = 3, aim: bool = True) -> CoverageRun:
     """Drive ``plan`` (a :class:`~cleanbot.coverage.planner.CoveragePlan`) with ``nav``.
 
-    When the navigator gives up part-way, the route is resumed ``skip`` m beyond where the
-    robot got to; after ``max_resumes`` resumes in a row that got nowhere the rest of the
-    route is given up. ``tracker`` must be the one hooked onto
-    ``nav`` (``on_cycle=tracker.on_cycle``); it
-    measures the cleaning. Without one, coverage is measured on ``grid`` (the map) from the
+    The route is driven in the pieces the robot can reach on the map and the keepout
+    zones (:meth:`~cleanbot.mission.navigator.Navigator.reachable_points`, asked again
+    after every blockage: floor beyond a drop-off found meanwhile is left out). When the
+    navigator gives up part-way, the route is resumed ``skip`` m beyond where the robot
+    got to (the navigator's own progress, detours that rejoined the route included); after
+    ``max_resumes`` resumes in a row that got nowhere the rest of the route is given up.
+    ``tracker`` must be the one hooked onto ``nav`` (``on_cycle=tracker.on_cycle``), or a
+    :meth:`~cleanbot.coverage.tracker.CoverageTracker.view` of it; it measures the
+    cleaning. Without one, coverage is measured on ``grid`` (the map) from the
     driven paths the navigator returns.
 
     With ``mop_up`` rounds (and a tracker), the stretches of the route whose cleaning strip
