@@ -735,10 +735,7 @@ def _edge_pieces(regions, reach, frame: _Frame, robot, params, segments) -> list
     # a hair inside the margin, so that the strip reaches the cells at exactly half its
     # width from the boundary of C (the contour stays in the cells of Cp)
     level = float(robot.body_radius) + params.clearance_margin - 0.02 * res
-    # unreachable space has no edge; the ring of cells just outside the reachable part
-    # keeps its clearance, so that the contour crosses the level where the clearance
-    # does, not where the reachable cells end (up to a cell further from the walls)
-    clear = np.where(ndimage.binary_dilation(reach), regions.clearance, 0.0)
+    clear = np.where(reach, regions.clearance, 0.0)  # unreachable space has no edge
     loops = []
     for loop in edge_loops(clear, level, min_length=1.0, simplify=0.02):
         ring = resample_loop(loop, 0.5)[:-1]
