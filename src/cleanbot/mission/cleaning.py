@@ -90,7 +90,7 @@ def clean_rooms(nav, grid, robot, rooms: Sequence[tuple[str, np.ndarray]], *, cl
                 on_plan: Callable | None = None, head: CleaningHead | None = None,
                 params=None, retry: bool = True,
                 on_retry: Callable[[RoomResult], None] | None = None,
-                tracker=None) -> list[RoomResult]:
+                tracker=None, aim: bool = True) -> list[RoomResult]:
     """Clean ``rooms`` (name, map mask) in the given order with ``nav``.
 
     ``cleaned`` is the map-sized mask of cells already clean (updated by whoever tracks the
@@ -102,7 +102,11 @@ def clean_rooms(nav, grid, robot, rooms: Sequence[tuple[str, np.ndarray]], *, cl
     ``params`` are the planner's :class:`~cleanbot.coverage.planner.CoverageParams`.
     ``tracker`` is the map-sized :class:`~cleanbot.coverage.tracker.CoverageTracker` that
     fills ``cleaned``, if any: with it, the stretches of each room's route left unclean
-    are driven again (the mop-up of :func:`~cleanbot.mission.coverage_execution.execute_plan`).
+    are driven again (the mop-up of :func:`~cleanbot.mission.coverage_execution.execute_plan`),
+    moved towards what they left unclean with ``aim`` — right up to where the body may
+    come by the map, so only on a pose the map agrees with to the millimetre (ground
+    truth): on a localizer's estimate, and a SLAM map whose table legs may sit a cell
+    off, the stretches are driven again as planned.
 
     With ``retry``, a room whose route could not be driven to its end (someone stood in
     the way) is tried once more after all the others, on what is still dirty in it — by
@@ -114,7 +118,7 @@ def clean_rooms(nav, grid, robot, rooms: Sequence[tuple[str, np.ndarray]], *, cl
     for name, mask in rooms:
         res = RoomResult(name=name, coverage=0.0, succeeded=False)
         _clean_room(nav, grid, robot, res, mask, cleaned, keepout, on_plan, head, params,
-                    tracker)
+                    tracker, aim)
         results.append(res)
         if on_room is not None:
             on_room(res)
@@ -129,7 +133,7 @@ def clean_rooms(nav, grid, robot, rooms: Sequence[tuple[str, np.ndarray]], *, cl
             continue
         again = RoomResult(name=res.name, coverage=0.0, succeeded=False)
         _clean_room(nav, grid, robot, again, masks[res.name], cleaned, keepout, on_plan,
-                    head, params, tracker)
+                    head, params, tracker, aim)
         res.reasons += ["retry"] + again.reasons
         res.distance += again.distance
         res.coverage = again.coverage
@@ -142,7 +146,7 @@ def clean_rooms(nav, grid, robot, rooms: Sequence[tuple[str, np.ndarray]], *, cl
 
 
 def _clean_room(nav, grid, robot, res: RoomResult, mask, cleaned, keepout, on_plan, head,
-                params, tracker=None) -> None:
+                params, tracker=None, aim: bool = True) -> None:
     """Plan ``mask`` minus what is ``cleaned``, drive it, and fill in ``res``."""
     from cleanbot.coverage.planner import plan_coverage
     from cleanbot.mission.coverage_execution import execute_plan
@@ -165,7 +169,7 @@ def _clean_room(nav, grid, robot, res: RoomResult, mask, cleaned, keepout, on_pl
             nav.navigate_to(plan.start)  # to the first lane, brushes off
             head.on = True
         view = tracker.view(plan.regions.window) if tracker is not None else None
-        run = execute_plan(nav, plan, view, grid=grid)
+        run = execute_plan(nav, plan, view, grid=grid, aim=aim)
         if head is not None:
             head.on = False
         res.succeeded = run.succeeded

@@ -273,11 +273,23 @@ def _clear_route(nav, route: np.ndarray, slack: float = 0.0015) -> np.ndarray:
                       radius + slack)
 
 
-def _reachable(nav, route: np.ndarray) -> np.ndarray:
-    """Which points of ``route`` the navigator can get to on the map and the keepout
-    zones (all, for a navigator that cannot tell)."""
+def _reachable(nav, route: np.ndarray, min_gap: int = 10, margin: int = 4) -> np.ndarray:
+    """Which points of ``route`` to drive: those the navigator can get to on the map and
+    the keepout zones (all, for a navigator that cannot tell). Runs of fewer than
+    ``min_gap`` points it cannot get to (a bump mark across a lane) are kept — the
+    navigator drives round them; before a longer one (floor beyond a drop-off),
+    ``margin`` more points are left out, so that a piece does not end against it."""
     test = getattr(nav, "reachable_points", None)
-    return np.ones(len(route), bool) if test is None else np.asarray(test(route), bool)
+    ok = np.ones(len(route), bool) if test is None else np.asarray(test(route), bool)
+    if ok.all():
+        return ok
+    edges = np.diff(np.concatenate([[1], ok.astype(np.int8), [1]]))
+    starts, ends = np.flatnonzero(edges == -1), np.flatnonzero(edges == 1)
+    out = np.ones(len(route), bool)
+    for a, b in zip(starts, ends, strict=True):
+        if b - a >= min_gap:
+            out[max(0, a - margin) : min(len(route), b + margin)] = False
+    return out
 
 
 def _aim_stretch(stretch: np.ndarray, tracker: CoverageTracker, target: np.ndarray, *,

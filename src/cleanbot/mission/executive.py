@@ -495,7 +495,8 @@ class MissionExecutive:
         rooms = [(n, self.room_map.room_mask(n)) for n in list(s.rooms_todo)]
         results = clean_rooms(nav, self.grid, self.robot, rooms, cleaned=tracker.cleaned,
                               keepout=self._keepout(), on_room=on_room, on_plan=on_plan,
-                              head=head, params=cparams, on_retry=on_retry, tracker=tracker)
+                              head=head, params=cparams, on_retry=on_retry, tracker=tracker,
+                              aim=False)  # on AMCL's estimate and the SLAM map
         s.flags["room"] = False
         if self.sim.done:
             return "failed"

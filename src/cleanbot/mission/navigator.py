@@ -146,6 +146,7 @@ class Navigator:
         keepout = tuple(keepout)
         self._grid = grid
         self._static_costmap = None  # built on demand to tell "no path" from "blocked"
+        self._floor_costmap = None  # the same without the bump marks (reachable_points)
         self.global_costmap = global_costmap(grid, robot=robot, keepout=keepout,
                                              inflation=self.params.inflation)
         self.local_costmap = local_costmap(
@@ -188,7 +189,7 @@ class Navigator:
         The global costmap follows the new geometry (sensed obstacles in the overlap are
         kept); the rolling local costmap keeps its window and re-reads the map."""
         self._grid = grid
-        self._static_costmap = None
+        self._static_costmap = self._floor_costmap = None
         for costmap in (self.global_costmap, self.local_costmap):
             costmap.layer("static").set_map(grid)
         self._filter_static_hits(grid)
@@ -227,7 +228,7 @@ class Navigator:
             else:
                 layer.add_polygon(pts, name=name)
             costmap.mark_dirty()
-        self._static_costmap = None
+        self._static_costmap = self._floor_costmap = None
         self._refresh_costmaps()
 
     def _mark_cliff(self, cliff, pose: Pose2D) -> None:
@@ -398,15 +399,22 @@ class Navigator:
                 continue
         return None
 
-    def _static(self):
-        """The costmap of the map and keepout zones alone (built on demand)."""
-        if self._static_costmap is None:
-            zones = self.global_costmap.layer("keepout").zones
-            self._static_costmap = global_costmap(
+    def _static(self, bumps: bool = True):
+        """The costmap of the map and keepout zones alone (built on demand); without the
+        bump marks for ``bumps=False``."""
+        cached = self._static_costmap if bumps else self._floor_costmap
+        if cached is None:
+            zones = [z for z in self.global_costmap.layer("keepout").zones
+                     if bumps or z.name != "bump"]
+            cached = global_costmap(
                 self._grid, robot=self.robot, keepout=zones, with_obstacle_layer=False,
                 inflation=self.params.inflation,
             )
-        return self._static_costmap
+            if bumps:
+                self._static_costmap = cached
+            else:
+                self._floor_costmap = cached
+        return cached
 
     def _statically_reachable(self, start: Pose2D, goal: Pose2D) -> bool:
         """Whether a plan exists on the map alone (no sensed obstacles)."""
@@ -419,27 +427,29 @@ class Navigator:
         return True
 
     def reachable_points(self, xy: np.ndarray, slack: float = 0.1) -> np.ndarray:
-        """Which points of ``xy`` (N, 2) the robot can get to (within ``slack`` m) on the
-        map and the keepout zones alone — the drop-offs and bumps marked so far included:
-        points in the part of the free space the robot stands in."""
+        """Which points of the route ``xy`` (N, 2) lie (within ``slack`` m) in the part of
+        the free space, on the map and the keepout zones alone — the drop-offs marked so
+        far included — that holds most of the route: floor that a drop-off found since
+        cuts off from the rest is not. Bump marks do not count (the drive loop goes round
+        them), nor does the robot's own spot (a mark may close it in for a moment)."""
         from scipy import ndimage
 
         xy = np.asarray(xy, float).reshape(-1, 2)
-        if self.pose is None or len(xy) == 0:
-            return np.ones(len(xy), bool)
-        static = self._static().costmap
+        if len(xy) == 0:
+            return np.ones(0, bool)
+        static = self._static(bumps=False).costmap
         free = static.data < self.params.astar.lethal_cost
         labels, _ = ndimage.label(free)  # 4-connected, as A* cannot cut a blocked corner
-        here = self._escape_cell(self.pose, costmap=static)
-        if here is None:
-            return np.ones(len(xy), bool)
-        r, c = static.world_to_cell(here.x, here.y)
-        mine = labels == labels[r, c]
-        k = int(math.ceil(slack / static.resolution))
-        if k > 0:
-            mine = ndimage.binary_dilation(mine, iterations=k)
         rr, cc = static.world_to_cell(xy[:, 0], xy[:, 1])
         inside = static.in_bounds(rr, cc)
+        k = int(math.ceil(slack / static.resolution))
+        near = ndimage.grey_dilation(labels, size=(2 * k + 1, 2 * k + 1)) if k > 0 else labels
+        lab = np.zeros(len(xy), np.int64)
+        lab[inside] = near[rr[inside], cc[inside]]
+        if not lab.any():
+            return np.ones(len(xy), bool)  # nothing to tell the parts apart by
+        main = int(np.bincount(lab[lab > 0]).argmax())
+        mine = ndimage.binary_dilation(labels == main, iterations=k) if k > 0 else labels == main
         out = np.zeros(len(xy), bool)
         out[inside] = mine[rr[inside], cc[inside]]
         return out
