@@ -78,3 +78,18 @@ def test_unclean_stretches_of_the_route_are_found_nearest_first():
     assert got[1][:, 0].min() < 1.0 and got[1][:, 0].max() > 1.3
     # stretches stay near their patch (a strip's reach plus the padding)
     assert got[1][:, 0].min() > 1.0 - 0.15 - 0.2 and got[1][:, 0].max() < 1.3 + 0.15 + 0.2
+
+
+def test_route_pieces_keep_short_gaps_and_stop_short_of_long_ones():
+    from types import SimpleNamespace
+
+    from cleanbot.mission.coverage_execution import _reachable
+
+    truth = np.ones(60, bool)
+    truth[10:14] = False  # a short run the navigator can drive round
+    truth[30:45] = False  # floor beyond a drop-off
+    nav = SimpleNamespace(reachable_points=lambda xy: truth[: len(xy)])
+    ok = _reachable(nav, np.zeros((60, 2)), min_gap=10, margin=4)
+    assert ok[:26].all() and not ok[26:49].any() and ok[49:].all()
+    # a navigator that cannot tell: everything is driven
+    assert _reachable(SimpleNamespace(), np.zeros((5, 2))).all()

@@ -183,3 +183,17 @@ def test_follow_path_beginning_across_the_room_is_joined_on_a_plan():
     assert nav.pose.distance_to(Pose2D(3.0, 0.9)) < 0.15
     # it went round the wall's free end (y > 2.2), not through it
     assert res.driven[np.abs(res.driven[:, 0] - 2.0) < 0.1, 1].min() > 2.2
+
+
+def test_route_points_beyond_a_drop_off_found_since_are_unreachable_but_not_past_a_bump():
+    sim, nav = navigator(hall())
+    route = np.column_stack([np.linspace(0.6, 5.4, 97), np.full(97, 1.5)])
+    assert nav.reachable_points(route).all()
+    # the cliff sensors found a drop-off across the hall at x = 4 m: beyond it is cut off
+    nav.add_keepout([(3.9, 0.0), (4.1, 0.0), (4.1, 3.0), (3.9, 3.0)], name="cliff:left")
+    ok = nav.reachable_points(route)
+    assert ok[route[:, 0] < 3.5].all() and not ok[route[:, 0] > 4.5].any()
+    # a bump mark across the hall does not cut the route: the drive loop goes round it
+    sim, nav = navigator(hall())
+    nav.add_keepout([(2.9, 0.0), (3.1, 0.0), (3.1, 3.0), (2.9, 3.0)], name="bump")
+    assert nav.reachable_points(route).all()
