@@ -93,3 +93,40 @@ def test_route_pieces_keep_short_gaps_and_stop_short_of_long_ones():
     assert ok[:26].all() and not ok[26:49].any() and ok[49:].all()
     # a navigator that cannot tell: everything is driven
     assert _reachable(SimpleNamespace(), np.zeros((5, 2))).all()
+
+
+def test_a_route_whose_last_reachable_piece_stays_blocked_is_not_done():
+    from types import SimpleNamespace
+
+    from cleanbot.coverage.regions import Window
+    from cleanbot.maps.grid import OccupancyGrid
+    from cleanbot.mission.navigator import densify
+
+    route = densify(np.array([[0.1, 0.5], [5.9, 0.5]]), 0.05)
+    cut = ((route[:, 0] > 2.0) & (route[:, 0] < 2.8)) | (route[:, 0] > 4.5)
+
+    def result(ok, xy):
+        xy = np.asarray(xy, float)
+        return SimpleNamespace(succeeded=ok, reason=None if ok else "blocked", driven=xy,
+                               distance=0.0, duration=1.0, collisions=0, reached=xy[-1])
+
+    class Nav:
+        pose = Pose2D(0.1, 0.5)
+
+        def reachable_points(self, xy):
+            return ~cut[: len(xy)] if len(xy) == len(route) else np.ones(len(xy), bool)
+
+        def navigate_to(self, goal):
+            return result(True, [[goal.x, goal.y]])
+
+        def follow_path(self, xy):
+            if xy[0][0] < 1.0:  # the first piece drives; the second is blocked for good
+                return result(True, xy)
+            return result(False, [[self.pose.x, self.pose.y]])
+
+    grid = OccupancyGrid(np.zeros((20, 130), np.int8), 0.05)
+    plan = SimpleNamespace(route=route, start=Pose2D(0.1, 0.5), cleaning_width=0.3,
+                           regions=SimpleNamespace(window=Window(0, 0, 20, 130),
+                                                   A=np.ones((20, 130), bool)))
+    run = execute_plan(Nav(), plan, grid=grid, mop_up=False)
+    assert not run.succeeded and "blocked" in run.reasons

@@ -112,8 +112,7 @@ def _clean_rooms(world, map_, rooms_file, names, all_rooms, order, seed, out, su
 
     nav.on_cycle = on_cycle
     results = clean_rooms(nav, grid, robot, [(n, masks[n]) for n in names],
-                          cleaned=tracker.cleaned, keepout=keep, head=head, params=cparams,
-                          tracker=tracker)
+                          cleaned=tracker.cleaned, keepout=keep, head=head, params=cparams)
     outside = np.zeros_like(tracker.cleaned)
     for n in names:
         outside |= masks[n]

@@ -134,7 +134,7 @@ def clean_rooms(nav, grid, robot, rooms: Sequence[tuple[str, np.ndarray]], *, cl
         again = RoomResult(name=res.name, coverage=0.0, succeeded=False)
         _clean_room(nav, grid, robot, again, masks[res.name], cleaned, keepout, on_plan,
                     head, params, tracker, aim)
-        res.reasons += ["retry"] + again.reasons
+        res.reasons += ["retry"] + again.reasons + ([again.error] if again.error else [])
         res.distance += again.distance
         res.coverage = again.coverage
         res.succeeded = again.succeeded

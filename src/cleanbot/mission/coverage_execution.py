@@ -206,12 +206,13 @@ def _reached_index(route: np.ndarray, driven: np.ndarray, start: int) -> int:
 
 def _unclean_stretches(route: np.ndarray, tracker: CoverageTracker, target: np.ndarray,
                        pose: Pose2D, *, min_missed: int = 3, min_points: int = 3,
-                       gap: int = 6, pad: int = 3, max_stretches: int = 40
-                       ) -> list[np.ndarray]:
+                       gap: int = 6, pad: int = 3, max_stretches: int = 40,
+                       spans: bool = False) -> list:
     """Stretches of ``route`` whose cleaning strip still holds at least ``min_missed``
     unclean ``target`` cells around a point, for at least ``min_points`` points (runs
     closer than ``gap`` points merged, ``pad`` points added at both ends), in a greedy
-    nearest-first order from ``pose``, each in the route's direction."""
+    nearest-first order from ``pose``, each in the route's direction (with ``spans``,
+    their ``(first, last)`` route indices instead)."""
     from scipy import ndimage
 
     miss = (target & ~tracker.cleaned).astype(np.int32)
@@ -249,7 +250,7 @@ def _unclean_stretches(route: np.ndarray, tracker: CoverageTracker, target: np.n
         d = [np.hypot(*(route[a] - at)) for a, _ in runs]
         i = int(np.argmin(d))
         a, b = runs.pop(i)
-        out.append(route[a : b + 1])
+        out.append((a, b) if spans else route[a : b + 1])
         at = route[b]
     return out
 
@@ -334,6 +335,17 @@ def _aim_stretch(stretch: np.ndarray, tracker: CoverageTracker, target: np.ndarr
     return stretch + shift[:, None] * nrm
 
 
+def _follow(nav, xy: np.ndarray):
+    """``nav.follow_path(xy)``, or ``None`` when its end lies where the navigator will not
+    go (inside a bump or drop-off mark made since the plan)."""
+    from cleanbot.core.errors import GoalOccupied, GoalOutsideMap
+
+    try:
+        return nav.follow_path(xy)
+    except (GoalOccupied, GoalOutsideMap):
+        return None
+
+
 def execute_plan(nav, plan, tracker: CoverageTracker | None = None, *, grid=None,
                  max_resumes: int = 8, spacing: float = 0.05, skip: float = 0.5,
                  mop_up: bool | int = 3, aim: bool = True) -> CoverageRun:
@@ -370,7 +382,7 @@ def execute_plan(nav, plan, tracker: CoverageTracker | None = None, *, grid=None
     k = 0
     resumes = total_resumes = 0
     step = int(round(skip / spacing))
-    route_done = False
+    route_done = last_ok = False
     # the route is driven in the pieces the robot can get to on the map and the keepout
     # zones: floor beyond a drop-off the cliff sensors found since the plan was made (the
     # map shows it as floor) is left out rather than tried again and again
@@ -379,8 +391,8 @@ def execute_plan(nav, plan, tracker: CoverageTracker | None = None, *, grid=None
         while True:
             ahead = np.flatnonzero(reach[k:])
             if len(ahead) == 0:
-                # the rest lies beyond a drop-off: done if any of the route was driven
-                route_done = any(r.succeeded for r in results[1:])
+                # the rest lies beyond a drop-off: done if the piece before it was driven
+                route_done = last_ok
                 break
             k += int(ahead[0])
             cut = np.flatnonzero(~reach[k:])
@@ -389,8 +401,13 @@ def execute_plan(nav, plan, tracker: CoverageTracker | None = None, *, grid=None
             if len(rest) < 2:
                 k = end
                 continue
-            res = nav.follow_path(rest)
+            res = _follow(nav, rest)
+            if res is None:  # the piece's end lies in a mark the sensors made: skip it
+                last_ok = False
+                k = end
+                continue
             results.append(res)
+            last_ok = bool(res.succeeded)
             if res.reason == "fell":
                 break
             if res.succeeded:
@@ -406,9 +423,12 @@ def execute_plan(nav, plan, tracker: CoverageTracker | None = None, *, grid=None
             k_at = _reached_index(route, res.driven, k)
             if getattr(res, "reached", None) is not None:
                 # the navigator's own progress: it also counts detours that rejoined the
-                # route further on, which the driven path alone does not show
-                d = np.hypot(*(route[k:end] - np.asarray(res.reached, float)).T)
-                k_at = max(k_at, k + int(np.argmin(d)))
+                # route further on, which the driven path alone does not show (the first
+                # pass at that point from ``k_at`` on: a route may pass a spot twice)
+                d = np.hypot(*(route[k_at:end] - np.asarray(res.reached, float)).T)
+                hit = np.flatnonzero(d < 0.5 * spacing)
+                if len(hit):
+                    k_at += int(hit[0])
             # only resumes that got nowhere count towards giving up: a lane blocked by a
             # pet now and then must not cost the rest of the room
             resumes = 0 if k_at >= k + step else resumes + 1
@@ -423,17 +443,19 @@ def execute_plan(nav, plan, tracker: CoverageTracker | None = None, *, grid=None
     while rounds > 0 and tracker is not None and not fell:
         rounds -= 1
         before = tracker.coverage(reg.A)
-        for stretch in _unclean_stretches(route, tracker, reg.A, nav.pose, min_missed=1,
-                                          min_points=2):
-            ok = _reachable(nav, stretch)
-            if not ok.all():
-                stretch = stretch[: int(np.argmin(ok))]  # up to a drop-off found since
+        reach = _reachable(nav, route)  # judged on the whole route, not stretch by stretch
+        for a, b in _unclean_stretches(route, tracker, reg.A, nav.pose, min_missed=1,
+                                       min_points=2, spans=True):
+            ok = reach[a : b + 1]
+            stretch = route[a : b + 1][: int(np.argmin(ok)) if not ok.all() else None]
             if len(stretch) < 2:
-                continue
+                continue  # (up to) a drop-off found since
             if aim:
                 # towards what is still unclean, as near the walls as the body may come
                 stretch = _clear_route(nav, _aim_stretch(stretch, tracker, reg.A))
-            res = nav.follow_path(stretch)
+            res = _follow(nav, stretch)
+            if res is None:
+                continue
             results.append(res)
             if res.reason == "fell":
                 fell = True
