@@ -162,9 +162,10 @@ def _disc_hits_lethal(costs, res, ox, oy, x, y, radius):
 
 
 @njit(cache=True)
-def _lethal_distance(costs, res, ox, oy, x, y, max_d):
-    """Distance (m) from (x, y) to the nearest lethal cell's square, ``max_d`` if none is
-    nearer."""
+def _nearest_lethal(costs, res, ox, oy, x, y, max_d):
+    """The nearest point of a lethal cell's square to (x, y) nearer than ``max_d`` m:
+    ``(squared distance in cells², its column, its row, found)``; ``((max_d / res)², 0,
+    0, False)`` if there is none."""
     fc = (x - ox) / res
     fr = (y - oy) / res
     k = int(math.ceil(max_d / res)) + 1
@@ -172,6 +173,9 @@ def _lethal_distance(costs, res, ox, oy, x, y, max_d):
     r0 = int(math.floor(fr))
     h, w = costs.shape
     best2 = (max_d / res) ** 2
+    bx = 0.0
+    by = 0.0
+    found = False
     for r in range(max(0, r0 - k), min(h, r0 + k + 1)):
         dy = max(r - fr, 0.0, fr - (r + 1))
         if dy * dy >= best2:
@@ -183,6 +187,17 @@ def _lethal_distance(costs, res, ox, oy, x, y, max_d):
             d2 = dx * dx + dy * dy
             if d2 < best2:
                 best2 = d2
+                bx = min(max(fc, c), c + 1.0)
+                by = min(max(fr, r), r + 1.0)
+                found = True
+    return best2, bx, by, found
+
+
+@njit(cache=True)
+def _lethal_distance(costs, res, ox, oy, x, y, max_d):
+    """Distance (m) from (x, y) to the nearest lethal cell's square, ``max_d`` if none is
+    nearer."""
+    best2, _, _, _ = _nearest_lethal(costs, res, ox, oy, x, y, max_d)
     return math.sqrt(best2) * res
 
 
@@ -595,35 +610,16 @@ def _push_points(costs, res, ox, oy, xs, ys, radius, rounds):
     """Move each point that is nearer than ``radius`` to a lethal cell's square straight
     away from the nearest point of that square, out to ``radius`` (a few rounds, for
     points between two cells)."""
-    h, w = costs.shape
-    k = int(math.ceil(radius / res)) + 1
     for i in range(xs.shape[0]):
         for _ in range(rounds):
-            fc = (xs[i] - ox) / res
-            fr = (ys[i] - oy) / res
-            c0 = int(math.floor(fc))
-            r0 = int(math.floor(fr))
-            best2 = (radius / res) ** 2
-            bx = 0.0
-            by = 0.0
-            found = False
-            for r in range(max(0, r0 - k), min(h, r0 + k + 1)):
-                for c in range(max(0, c0 - k), min(w, c0 + k + 1)):
-                    if costs[r, c] != 254:
-                        continue
-                    qx = min(max(fc, c), c + 1.0)
-                    qy = min(max(fr, r), r + 1.0)
-                    d2 = (fc - qx) ** 2 + (fr - qy) ** 2
-                    if d2 < best2:
-                        best2 = d2
-                        bx = qx
-                        by = qy
-                        found = True
+            best2, bx, by, found = _nearest_lethal(costs, res, ox, oy, xs[i], ys[i], radius)
             if not found:
                 break
             d = math.sqrt(best2)
             if d < 1e-9:
                 break  # inside a lethal cell: no direction to leave by
+            fc = (xs[i] - ox) / res
+            fr = (ys[i] - oy) / res
             s = (radius / res) / d
             xs[i] = ox + (bx + (fc - bx) * s) * res
             ys[i] = oy + (by + (fr - by) * s) * res

@@ -37,11 +37,11 @@ from scipy import ndimage
 from cleanbot.core.errors import ConfigError, PlanningError
 from cleanbot.core.geometry import Pose2D
 from cleanbot.coverage.decomposition import RotatedGrid, decompose, dominant_direction, row_runs
-from cleanbot.coverage.edge import edge_loops, join_pieces
+from cleanbot.coverage.edge import edge_loops, join_pieces, resample_loop, ring_runs
 from cleanbot.coverage.narrow import NarrowSpace, find_narrow_spaces
 from cleanbot.coverage.ordering import order_cells
-from cleanbot.coverage.regions import CoverageRegions, Window, coverage_regions, erode
-from cleanbot.coverage.tracker import path_coverage, path_length, path_rotation
+from cleanbot.coverage.regions import CoverageRegions, Window, coverage_regions, disc, erode
+from cleanbot.coverage.tracker import path_coverage, path_length, path_rotation, stamp_path
 from cleanbot.coverage.zone import CoverageError, Zone, zone_mask
 from cleanbot.planning.astar import AStarParams, AStarWorkspace, plan
 
@@ -719,10 +719,6 @@ def _edge_pieces(regions, reach, frame: _Frame, robot, params, segments) -> list
     ``edge_min_cells`` such cells within the strip's reach (gaps up to ``edge_gap`` m
     bridged), each kept when it cleans at least ``edge_min_gain`` m² per metre of its
     length plus ``edge_approach``, best first, each judged after the ones kept before."""
-    from cleanbot.coverage.edge import resample_loop, ring_runs
-    from cleanbot.coverage.regions import disc
-    from cleanbot.coverage.tracker import stamp_path
-
     res = regions.resolution
     radius = 0.5 * float(robot.cleaning_width) / res
     done = np.zeros(regions.A.shape, bool)
