@@ -32,7 +32,9 @@ closed; an exception inside the ``with`` block discards it. A reader therefore f
 either a complete bag under the final name or none — never a half-written one.
 Message definitions come from the ROS 2 Jazzy type store of ``rosbags``
 (:mod:`cleanbot.io.ros_messages`); MCAP chunks are zstd-compressed unless
-``compress=False``.
+``compress=False``. The high-rate topics ``/odom``, ``/tf`` and ``/cmd_vel`` are encoded
+straight to CDR by :mod:`cleanbot.io.cdr` (the same bytes as the type store's
+serializer); the others go through ``serialize_cdr``.
 
 >>> import tempfile, pathlib
 >>> from cleanbot.core.types import Twist
@@ -56,6 +58,7 @@ from typing import Any
 from cleanbot.core.errors import ConfigError, LogFormatError
 from cleanbot.core.geometry import Pose2D
 from cleanbot.core.types import LaserScan, Odometry, Path, Twist
+from cleanbot.io import cdr
 from cleanbot.io import ros_messages as rm
 from cleanbot.maps.grid import OccupancyGrid
 
@@ -202,10 +205,13 @@ class BagRecorder:
         return self._offset_ns + rm.to_nanoseconds(stamp)
 
     def _write(self, topic: str, msg, stamp_ns: int) -> None:
+        self._write_cdr(topic, self._ts.serialize_cdr(msg, self._types[topic]), stamp_ns)
+
+    def _write_cdr(self, topic: str, data: bytes | memoryview, stamp_ns: int) -> None:
+        """Write a message already serialized (CDR, with its encapsulation header)."""
         if self._closed:
             raise LogFormatError(f"bag {self.path} is closed; cannot write {topic}")
         conn = self._connection(topic)
-        data = self._ts.serialize_cdr(msg, self._types[topic])
         self._writer.write(conn, stamp_ns, data)
         self.counts[topic] += 1
 
@@ -233,20 +239,21 @@ class BagRecorder:
         elif twist is not None:
             odom = Odometry(pose=odom.pose, twist=twist, stamp=odom.stamp)
         ns = self.stamp_ns(odom.stamp if stamp is None else stamp)
-        msg = rm.odometry_msg(
+        data = cdr.odometry_cdr(
             odom, ns, frame_id=self.odom_frame, child_frame_id=self.base_frame,
             pose_covariance=pose_covariance, twist_covariance=twist_covariance,
         )
-        self._write("/odom", msg, ns)
+        self._write_cdr("/odom", data, ns)
 
     def write_tf(self, map_to_odom: Pose2D | None, odom_to_base: Pose2D, stamp: float) -> None:
         """``/tf``: ``map → odom`` (skipped when ``None``) and ``odom → base_footprint``."""
         ns = self.stamp_ns(stamp)
-        tfs = []
-        if map_to_odom is not None:
-            tfs.append(rm.transform_msg(self.map_frame, self.odom_frame, map_to_odom, ns))
-        tfs.append(rm.transform_msg(self.odom_frame, self.base_frame, odom_to_base, ns))
-        self._write("/tf", rm.tf_message(tfs), ns)
+        odom_base = (self.odom_frame, self.base_frame, odom_to_base, 0.0)
+        if map_to_odom is None:
+            rows = (odom_base,)
+        else:
+            rows = ((self.map_frame, self.odom_frame, map_to_odom, 0.0), odom_base)
+        self._write_cdr("/tf", cdr.tf_message_cdr(rows, ns), ns)
 
     def write_static_tf(
         self,
@@ -281,10 +288,10 @@ class BagRecorder:
         """``/cmd_vel``: ``Twist``, or ``TwistStamped`` in ``base_link`` when stamped."""
         ns = self.stamp_ns(stamp)
         if self.stamped_cmd_vel:
-            msg = rm.twist_stamped_msg(twist, ns, frame_id="base_link")
+            data = cdr.twist_stamped_cdr(twist, ns, frame_id="base_link")
         else:
-            msg = rm.twist_msg(twist)
-        self._write("/cmd_vel", msg, ns)
+            data = cdr.twist_cdr(twist)
+        self._write_cdr("/cmd_vel", data, ns)
 
     # ------------------------------------------------------------------ life cycle
     @property
