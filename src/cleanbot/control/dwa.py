@@ -37,7 +37,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from cleanbot.core.errors import ConfigError
 from cleanbot.core.geometry import Pose2D
@@ -259,7 +259,7 @@ def _arc_free(costs, res, ox, oy, x, y, th, v, w, length, sim_dt, lethal, unknow
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def rollout_scores(
     costs,
     res,
@@ -293,7 +293,7 @@ def rollout_scores(
     ends = np.empty((n, 3))
     steps = int(math.ceil(sim_time / sim_dt - 1e-9))
     npath = path.shape[0]
-    for k in range(n):
+    for k in prange(n):
         v = vs[k]
         w = ws[k]
         x = x0

@@ -35,7 +35,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from cleanbot.core.errors import ConfigError
 from cleanbot.core.geometry import Pose2D, compose_arrays, wrap_angle
@@ -154,7 +154,7 @@ def make_beams(
     )
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def _log_likelihoods_free(px, py, pth, ex, ey, hit, qx, qy, table, occ, outside, log_rand,
                           log_best, inv_res, out):
     """Free-space-aware scan log-likelihood of every particle (grid frame).
@@ -166,7 +166,7 @@ def _log_likelihoods_free(px, py, pth, ex, ey, hit, qx, qy, table, occ, outside,
     h, w = table.shape
     nb = ex.shape[0]
     nk = qx.shape[1]
-    for i in range(px.shape[0]):
+    for i in prange(px.shape[0]):
         c = math.cos(pth[i])
         s = math.sin(pth[i])
         x0 = px[i]
@@ -199,12 +199,12 @@ def _log_likelihoods_free(px, py, pth, ex, ey, hit, qx, qy, table, occ, outside,
         out[i] = tot
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def _log_likelihoods(px, py, pth, bx, by, table, outside, inv_res, out):
     """Sum over beams of ``table[cell of end point]`` for every particle (grid frame)."""
     h, w = table.shape
     nb = bx.shape[0]
-    for i in range(px.shape[0]):
+    for i in prange(px.shape[0]):
         c = math.cos(pth[i])
         s = math.sin(pth[i])
         x0 = px[i]
@@ -503,12 +503,12 @@ def _gauss_newton_system(x, y, th, pts, dist, res, huber, outlier, H, b):
     return used
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def _refine_many(poses, pts, dist, res, huber, outlier, iterations):
     """Gauss–Newton refinement of every grid-frame pose in place (3x3 solves by Cramer)."""
-    H = np.empty((3, 3))
-    b = np.empty(3)
-    for k in range(poses.shape[0]):
+    for k in prange(poses.shape[0]):
+        H = np.empty((3, 3))
+        b = np.empty(3)
         x = poses[k, 0]
         y = poses[k, 1]
         th = poses[k, 2]

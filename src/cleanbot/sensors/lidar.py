@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from cleanbot.core.errors import ConfigError
 from cleanbot.core.geometry import Pose2D
@@ -184,13 +184,13 @@ def _cast_grid(blocked, dist, inv_res, gx, gy, dx, dy, t_stop):
     return np.inf
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def _cast_scan(blocked, dist, res, ox, oy, x, y, theta, angles, max_range, circles, out):
     inv_res = 1.0 / res
     gx = (x - ox) * inv_res
     gy = (y - oy) * inv_res
     n_circ = circles.shape[0]
-    for i in range(angles.shape[0]):
+    for i in prange(angles.shape[0]):
         a = theta + angles[i]
         dx = math.cos(a)
         dy = math.sin(a)
