@@ -111,6 +111,44 @@ def test_gated_scans_reuse_the_correction():
     assert e3.updated
 
 
+def _box_scan(g, pose, n=90):
+    from cleanbot.sensors.lidar import raycast
+
+    angles = np.arange(n) * 2 * math.pi / n
+    r = raycast(g.data >= 65, g.resolution, g.origin.x, g.origin.y, pose.x, pose.y, angles,
+                3.5, theta=pose.theta)
+    return LaserScan(r, 0.0, 2 * math.pi / n, 0.1, 3.5)
+
+
+@pytest.mark.parametrize("max_fit, injected", [(0.6, False), (1.0, True)])
+def test_a_dip_of_the_likelihood_averages_injects_only_when_the_fit_is_poor(max_fit, injected):
+    # a person hides an eighth of the walls: w_fast drops below w_slow, but the estimate
+    # still explains the scan, so no particles are scattered over the floor by default
+    g = _box_map()
+    amcl = Amcl(g, AmclParams(recovery_max_fit=max_fit), rng=np.random.default_rng(0))
+    truth = Pose2D(1.8, 2.8, 0.3)
+    amcl.set_initial_pose(truth, np.diag([0.01, 0.01, 0.01]))
+    calls = []
+    real = amcl._injection
+    amcl._injection = lambda n, *a: calls.append(n) or real(n, *a)
+
+    def step(k, hide=False):
+        turn = 0.2 * (k % 2)  # turning on the spot, back and forth
+        scan = _box_scan(g, Pose2D(truth.x, truth.y, truth.theta + turn))
+        if hide:
+            scan.ranges[:12] = 0.4  # a person close by on one side
+        return amcl.update(scan, Pose2D(0.0, 0.0, turn), 0.2 * k)
+
+    for k in range(30):
+        step(k)
+    assert not calls and amcl.w_slow > 0
+    for k in range(30, 40):
+        est = step(k, hide=True)
+    assert amcl.w_fast < amcl.w_slow and est.fit >= 0.6
+    assert bool(calls) == injected
+    assert est.pose.distance_to(Pose2D(truth.x, truth.y, truth.theta + 0.2)) < 0.05
+
+
 def test_spin_to_localize_stops_after_the_turns():
     spin = SpinToLocalize(angular_speed=-1.0, max_turns=1.0)
     cmds = []

@@ -24,10 +24,13 @@ settled):
    explaining the scan dominate: injected particles do not drag it down, which would
    feed ever more injection); the short-term average ``w_fast`` and the long-term average
    ``w_slow`` follow it with rates ``recovery_alpha_fast`` and ``recovery_alpha_slow``.
-   The injection fraction is ``max(0, 1 - w_fast / w_slow)``; when the estimate's own fit
-   is below ``fit_localized`` it is at least ``recovery_min_fraction`` (a filter that was never
-   localized — global localization that settled on a wrong place — has no drop of the
-   fit to detect).
+   The injection fraction is ``max(0, 1 - w_fast / w_slow)``, but none while the
+   estimate's own fit is at least ``recovery_max_fit`` (the averages dip whenever a
+   person hides the walls or a new view comes in, and particles scattered over the floor
+   then are pure cost: a filter whose estimate explains the scan is not lost, and a
+   kidnapping is caught by the watch below); when the fit is below ``fit_localized`` it is
+   at least ``recovery_min_fraction`` (a filter that was never localized — global
+   localization that settled on a wrong place — has no drop of the fit to detect).
 5. **Resampling** — only when the effective sample size ``1 / Σ w²`` drops below
    ``resample_threshold · N`` or particles are to be injected. The new particle count is
    chosen by KLD sampling (Fox 2003) between ``min_particles`` and ``max_particles``:
@@ -192,6 +195,7 @@ class AmclParams:
     recovery_alpha_slow: float = 0.001
     recovery_alpha_fast: float = 0.1
     recovery_min_fraction: float = 0.05
+    recovery_max_fit: float = 0.6
     recovery_candidates: int = 16
     recovery_beams: int = 24
     recovery_refine_iterations: int = 4
@@ -254,7 +258,7 @@ class AmclParams:
             if getattr(self, name) <= 0:
                 raise ConfigError(f"AmclParams.{name} must be positive")
         for name in ("resample_threshold", "recovery_alpha_slow", "recovery_alpha_fast",
-                     "recovery_min_fraction", "fit_localized", "fit_lost"):
+                     "recovery_min_fraction", "recovery_max_fit", "fit_localized", "fit_lost"):
             if getattr(self, name) > 1:
                 raise ConfigError(f"AmclParams.{name} must lie in [0, 1]")
         if self.z_hit + self.z_rand <= 0:
@@ -598,6 +602,8 @@ class Amcl:
             pose = self._refined_estimate(points)
             cov = self._covariance(pose)
             fit = self.field.fit(pose, points)
+            if fit >= p.recovery_max_fit:
+                inject = 0.0
             if fit < p.fit_localized:
                 inject = max(inject, p.recovery_min_fraction)
             ess = 1.0 / float(np.sum(np.square(self.weights)))
