@@ -25,7 +25,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from numba import get_num_threads, njit, prange
 
 from cleanbot.core.errors import ConfigError
 from cleanbot.core.geometry import wrap_angle
@@ -84,13 +84,14 @@ def _splat(grid, ox, oy, res, px, py, sigma, radius):
 _SEGMENT_TABLE = 4096  # entries of the Gaussian lookup of the segment splat
 
 
-@njit(cache=True, nogil=True)
-def _splat_segments(grid, ox, oy, res, px, py, link, sigma, radius):
+@njit(cache=True, parallel=True)
+def _splat_segments(grid, ox, oy, res, px, py, link, sigma, radius, parts):
     """As :func:`_splat`, from the segment ``p_i p_{i+1}`` wherever ``link[i]``.
 
     A cell keeps ``exp(-d²/2σ²)`` of its centre's distance ``d`` to the nearest segment
     (or lone point), for the cells within ``radius`` cells of it (the Gaussian read from a
-    table at ``d²``).
+    table at ``d²``). The segments are split into one share per thread, each spread into
+    its own grid; the cell-wise maximum of those is the same grid in any order.
     """
     h, w = grid.shape
     n = px.shape[0]
@@ -99,8 +100,27 @@ def _splat_segments(grid, ox, oy, res, px, py, link, sigma, radius):
     table = np.empty(_SEGMENT_TABLE + 1)
     for k in range(_SEGMENT_TABLE + 1):
         table[k] = math.exp(-cut2 * k / _SEGMENT_TABLE * inv2s2)
+    parts = max(1, min(parts, n // 64))
+    extra = np.zeros((parts - 1, h, w), grid.dtype)
+    for j in prange(parts):
+        target = grid if j == 0 else extra[j - 1]
+        _splat_segment_range(target, ox, oy, res, px, py, link, radius, table,
+                             (n * j) // parts, (n * (j + 1)) // parts)
+    for j in range(parts - 1):
+        for r in range(h):
+            for c in range(w):
+                if extra[j, r, c] > grid[r, c]:
+                    grid[r, c] = extra[j, r, c]
+
+
+@njit(cache=True, nogil=True)
+def _splat_segment_range(grid, ox, oy, res, px, py, link, radius, table, lo, hi):
+    """The segments ``lo .. hi - 1`` of :func:`_splat_segments`."""
+    h, w = grid.shape
+    n = px.shape[0]
+    cut2 = (radius * res) ** 2
     scale = _SEGMENT_TABLE / cut2
-    for i in range(n):
+    for i in range(lo, hi):
         ax = px[i]
         ay = py[i]
         if link[i] and i + 1 < n:
@@ -481,7 +501,7 @@ class LikelihoodGrid:
         grid = np.zeros((h, w), np.float32)
         if len(pts) and links is not None and links.any():
             _splat_segments(grid, x0, y0, resolution, pts[:, 0].copy(), pts[:, 1].copy(),
-                            links, sigma, radius)
+                            links, sigma, radius, get_num_threads())
         elif len(pts):
             _splat(grid, x0, y0, resolution, pts[:, 0].copy(), pts[:, 1].copy(), sigma, radius)
         return cls(grid, x0, y0, resolution)
