@@ -171,6 +171,22 @@ def _mark(grid, ex, ey, value, box):
             _put(grid, box, int(ey[i]), int(ex[i]), value)
 
 
+@njit(cache=True)
+def _clear_disc(grid, ox, oy, res, px, py, rad, r0, r1, c0, c1, value):
+    """Set ``value`` on the cells of rows ``r0 .. r1 - 1`` and columns ``c0 .. c1 - 1`` whose
+    centre lies within ``rad`` of ``(px, py)``; true when any cell changed."""
+    changed = False
+    rad2 = rad * rad
+    for r in range(r0, r1):
+        y = oy + (r + 0.5) * res
+        for c in range(c0, c1):
+            x = ox + (c + 0.5) * res
+            if (x - px) ** 2 + (y - py) ** 2 <= rad2 and grid[r, c] != value:
+                grid[r, c] = value
+                changed = True
+    return changed
+
+
 def raytrace_line(
     grid: np.ndarray,
     start_rc: tuple[int, int],
@@ -322,12 +338,9 @@ class ObstacleLayer:
         b = CellBounds(r0, r1 + 1, c0, c1 + 1).clipped(grid.shape)
         if b.is_empty:
             return b
-        x, y = grid.cell_to_world(np.arange(b.r0, b.r1)[:, None], np.arange(b.c0, b.c1)[None, :])
-        inside = (x - pose.x) ** 2 + (y - pose.y) ** 2 <= rad * rad
-        window = grid.data[b.slices]
-        if not np.any(window[inside] != FREE_SPACE):
+        if not _clear_disc(grid.data, grid.origin_x, grid.origin_y, grid.resolution, pose.x,
+                           pose.y, rad, b.r0, b.r1, b.c0, b.c1, FREE_SPACE):
             return CellBounds.empty()  # nothing under the robot to clear: nothing changed
-        window[inside] = FREE_SPACE
         return b
 
     def update_costs(self, master: Costmap2D, bounds: CellBounds) -> None:
