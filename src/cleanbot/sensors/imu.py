@@ -10,6 +10,7 @@ level floor gravity has no x/y component. Biases are drawn once per run (Gazebo'
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 from numba import njit
@@ -18,7 +19,41 @@ from cleanbot.core.errors import ConfigError
 from cleanbot.core.types import ImuSample
 from cleanbot.robot.model import ImuSpec
 
-__all__ = ["lever_arm_acceleration", "ImuSimulator"]
+__all__ = ["lever_arm_acceleration", "ImuSamples", "ImuSimulator"]
+
+
+class ImuSamples(Sequence):
+    """A batch of readings, a read-only sequence of :class:`ImuSample` kept as one array.
+
+    The simulator produces readings at 200 Hz; building an object for each one costs more
+    than the whole IMU model, so the objects are made only when an element is read.
+    :attr:`array` gives the (N, 4) rows ``(gyro_z, accel_x, accel_y, stamp)`` directly.
+
+    >>> b = ImuSamples(np.array([[0.1, 0.0, 0.2, 1.0], [0.3, 0.0, 0.0, 1.005]]))
+    >>> len(b), b[-1].gyro_z, [s.stamp for s in b]
+    (2, 0.3, [1.0, 1.005])
+    """
+
+    __slots__ = ("array",)
+
+    def __init__(self, array: np.ndarray) -> None:
+        a = np.asarray(array, dtype=np.float64)
+        if a.ndim != 2 or a.shape[1] != 4:
+            raise ConfigError(f"IMU samples need (N, 4) rows, got shape {a.shape}")
+        a.flags.writeable = False
+        self.array = a
+
+    def __len__(self) -> int:
+        return self.array.shape[0]
+
+    def __getitem__(self, index):
+        if isinstance(index, slice):
+            return ImuSamples(self.array[index])
+        g, x, y, t = self.array[index].tolist()
+        return ImuSample(g, x, y, t)
+
+    def __repr__(self) -> str:
+        return f"ImuSamples({len(self)} readings)"
 
 
 def lever_arm_acceleration(
@@ -118,11 +153,10 @@ class ImuSimulator:
             np.empty((n, 3)),
         )
 
-    def samples(self, omega, alpha, ax, ay, stamps) -> list[ImuSample]:
-        """Noisy readings as a list of stamped :class:`ImuSample`."""
+    def samples(self, omega, alpha, ax, ay, stamps) -> ImuSamples:
+        """Noisy readings with their stamps (an :class:`ImuSamples` sequence)."""
         vals = self.readings(omega, alpha, ax, ay)
         stamps = np.atleast_1d(np.asarray(stamps, dtype=np.float64))
         if stamps.shape != (vals.shape[0],):
             raise ConfigError(f"expected {vals.shape[0]} IMU stamps, got shape {stamps.shape}")
-        g, x, y = vals.T.tolist()
-        return list(map(ImuSample, g, x, y, stamps.tolist()))
+        return ImuSamples(np.column_stack([vals, stamps]))

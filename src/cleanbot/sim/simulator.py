@@ -25,6 +25,7 @@ often never changes what the others see.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -88,7 +89,7 @@ class Observation:
     pose: Pose2D
     twist: Twist
     scans: list[LaserScan]
-    imu: list[ImuSample]
+    imu: Sequence[ImuSample]
     ticks: WheelTicks
     cliff: CliffReading
     bump: bool
@@ -510,7 +511,8 @@ class Simulator:
         self._last = self._observation(scans, imu, bump, collided)
         return self._last
 
-    def _imu_samples(self, rows: np.ndarray, k0: int, v0: float, w0: float) -> list[ImuSample]:
+    def _imu_samples(self, rows: np.ndarray, k0: int, v0: float, w0: float
+                     ) -> Sequence[ImuSample]:
         m = rows.shape[0]
         if m == 0:
             return []
