@@ -475,9 +475,15 @@ class Navigator:
         xy = path.xy
         d = np.hypot(xy[:search, 0] - pose.x, xy[:search, 1] - pose.y)
         i = int(np.argmin(d))
-        seg = xy[i:]
-        along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(seg, axis=0).T))])
-        ahead = seg[(along <= self.params.blocked_lookahead) & (along > 0.25)]
+        look = self.params.blocked_lookahead
+        n = 64  # the vertices within the lookahead, without measuring the whole route
+        while True:
+            seg = xy[i : i + n]
+            along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(seg, axis=0).T))])
+            if along[-1] > look or i + n >= len(xy):
+                break
+            n *= 4
+        ahead = seg[(along <= look) & (along > 0.25)]
         if len(ahead) == 0:
             return False
         if self.params.footprint_margin is not None:
