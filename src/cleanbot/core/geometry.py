@@ -48,7 +48,10 @@ class Pose2D:
     def __post_init__(self) -> None:
         object.__setattr__(self, "x", float(self.x))
         object.__setattr__(self, "y", float(self.y))
-        object.__setattr__(self, "theta", wrap_angle(self.theta))
+        t = float(self.theta)
+        if not -math.pi <= t < math.pi:  # as wrap_angle, inline: poses are made by the million
+            t = (t + math.pi) % (2.0 * math.pi) - math.pi
+        object.__setattr__(self, "theta", t)
 
     def __matmul__(self, other: Pose2D) -> Pose2D:
         c, s = math.cos(self.theta), math.sin(self.theta)

@@ -187,6 +187,22 @@ def _clear_disc(grid, ox, oy, res, px, py, rad, r0, r1, c0, c1, value):
     return changed
 
 
+@njit(cache=True)
+def _mask_at(mask, mx, my):
+    """``mask`` at the cells under the continuous map coordinates ``(mx, my)`` (false
+    outside the grid)."""
+    h, w = mask.shape
+    out = np.zeros(mx.shape[0], np.bool_)
+    for i in range(mx.shape[0]):
+        if not (math.isfinite(mx[i]) and math.isfinite(my[i])):
+            continue
+        c = math.floor(mx[i])
+        r = math.floor(my[i])
+        if 0 <= r < h and 0 <= c < w:
+            out[i] = mask[int(r), int(c)]
+    return out
+
+
 def raytrace_line(
     grid: np.ndarray,
     start_rc: tuple[int, int],
@@ -232,7 +248,7 @@ class ObstacleLayer:
         self.footprint_radius = float(footprint_radius)
         self._default = NO_INFORMATION if self.params.track_unknown_space else FREE_SPACE
         self.grid: Costmap2D | None = None
-        self._static = None  # (grid, distance to occupied cell centres (m), tolerance)
+        self._static = None  # (grid, cells within the tolerance of an occupied centre)
 
     def ignore_hits_near(self, static_map, tolerance: float | None = None) -> None:
         """Drop beams ending within ``tolerance`` m (default 1.2 cells) of the centre of an
@@ -249,15 +265,13 @@ class ObstacleLayer:
         tol = 1.2 * static_map.resolution if tolerance is None else float(tolerance)
         if not (math.isfinite(tol) and tol >= 0.0):
             raise ConfigError(f"static hit tolerance must be >= 0, got {tol}")
-        self._static = (static_map, dist, tol)
+        self._static = (static_map, np.ascontiguousarray(dist <= tol))
 
     def _near_static(self, wx: np.ndarray, wy: np.ndarray) -> np.ndarray:
-        grid, dist, tol = self._static
-        rr, cc = grid.world_to_cell(wx, wy)
-        inside = grid.in_bounds(rr, cc)
-        near = np.zeros(np.shape(wx), bool)
-        near[inside] = dist[rr[inside], cc[inside]] <= tol
-        return near
+        grid, near = self._static
+        mx, my = grid.world_to_map(wx, wy)
+        return _mask_at(near, np.ascontiguousarray(mx, dtype=np.float64),
+                        np.ascontiguousarray(my, dtype=np.float64))
 
     # --- geometry ---------------------------------------------------------------------
     def match_size(self, master: Costmap2D) -> None:
