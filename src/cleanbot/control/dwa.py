@@ -499,66 +499,18 @@ class DWAController:
         if len(path) < 2:
             return None
         m = len(path) - 1 if search is None else max(1, min(len(path) - 1, int(search)))
-        a, b = path[:m], path[1 : m + 1]
-        ab = b - a
-        l2 = np.einsum("ij,ij->i", ab, ab)
-        t = np.where(l2 > 1e-12, ((pose.x - a[:, 0]) * ab[:, 0] + (pose.y - a[:, 1]) * ab[:, 1])
-                     / np.maximum(l2, 1e-12), 0.0)
-        t = np.clip(t, 0.0, 1.0)
-        q = a + t[:, None] * ab
-        dq = np.hypot(q[:, 0] - pose.x, q[:, 1] - pose.y)
-        # the earliest segment about as near as the nearest: where a path doubles back
-        # (zig-zag lanes, a lane beside the one being driven) the robot keeps its place
-        j = int(np.flatnonzero(dq <= dq.min() + 0.1)[0])
-        while j + 1 < len(dq) and dq[j + 1] <= dq[j]:
-            j += 1  # on to the nearest point of that stretch
-        ahead = np.vstack([q[j], path[j + 1 :]])
-        seg = np.diff(ahead, axis=0)
-        sl = np.hypot(seg[:, 0], seg[:, 1])
-        keep = sl > 1e-9
-        if not keep.any():
+        ok, head0, at_corner, d_stop, corner_head, carrot_x, carrot_y = _track_geometry(
+            path, m, pose.x, pose.y, p.corner_angle, p.corner_tolerance, p.lookahead)
+        if not ok:
             return None
-        seg, sl = seg[keep], sl[keep]
-        pts = np.vstack([ahead[:1], ahead[1:][keep]])
-        head = np.arctan2(seg[:, 1], seg[:, 0])
-        turn = np.abs((np.diff(head) + math.pi) % (2.0 * math.pi) - math.pi)
-        along = np.cumsum(sl)  # distance from the projection to pts[1:]
-        sharp = np.flatnonzero(turn > p.corner_angle)
-        # at a corner already: drop the stretch up to it, then turn on the spot if needed
-        at_corner = False
-        while len(sharp) and along[sharp[0]] < p.corner_tolerance:
-            at_corner = True
-            k = int(sharp[0]) + 1
-            pts, seg, sl, head = pts[k:], seg[k:], sl[k:], head[k:]
-            along = np.cumsum(sl)
-            turn = turn[k:]
-            sharp = np.flatnonzero(turn > p.corner_angle)
-        if not at_corner and j > 0 and t[j] * math.sqrt(l2[j]) < p.corner_tolerance \
-                and l2[j - 1] > 1e-12:
-            # just past a corner (the projection sits on the vertex after it)
-            hp = math.atan2(ab[j - 1, 1], ab[j - 1, 0])
-            at_corner = abs((head[0] - hp + math.pi) % (2.0 * math.pi) - math.pi) \
-                > p.corner_angle
-        self._head = float(head[0])
-        herr = (head[0] - pose.theta + math.pi) % (2.0 * math.pi) - math.pi
+        self._head = head0
+        herr = (head0 - pose.theta + math.pi) % (2.0 * math.pi) - math.pi
         if abs(herr) > (0.1 if at_corner else p.rotate_to_heading):
             w = math.copysign(min(p.max_w, max(0.3, 2.0 * abs(herr))), herr)
             return 0.0, self._clip_w(current, w), 0.0
-        # distance to stop at: the next sharp corner, or the path's end
-        d_stop = float(along[sharp[0]]) if len(sharp) else float(along[-1])
         # what to do when the corner cannot be driven right up to: turn there already
-        self._corner = (d_stop, float(head[sharp[0] + 1])) if len(sharp) else None
-        # carrot: lookahead along the path, continuing straight past a corner
-        L = p.lookahead
-        stop_at = int(sharp[0]) + 1 if len(sharp) else len(seg)
-        acc = np.concatenate([[0.0], along[:stop_at]])
-        if L >= acc[-1]:
-            u = seg[stop_at - 1] / sl[stop_at - 1]
-            carrot = pts[stop_at] + (L - acc[-1]) * u
-        else:
-            i = int(np.searchsorted(acc, L)) - 1
-            carrot = pts[i] + (L - acc[i]) * seg[i] / sl[i]
-        dx, dy = carrot[0] - pose.x, carrot[1] - pose.y
+        self._corner = (d_stop, corner_head) if math.isfinite(corner_head) else None
+        dx, dy = carrot_x - pose.x, carrot_y - pose.y
         ld = math.hypot(dx, dy)
         alpha = (math.atan2(dy, dx) - pose.theta + math.pi) % (2.0 * math.pi) - math.pi
         if abs(alpha) > p.rotate_to_heading:
@@ -580,6 +532,120 @@ class DWAController:
         p = self.params
         dw = p.acc_w * p.control_dt
         return float(np.clip(w, max(-p.max_w, current.w - dw), min(p.max_w, current.w + dw)))
+
+
+@njit(cache=True)
+def _track_geometry(path, m, x, y, corner_angle, corner_tolerance, lookahead):
+    """Where the tracker stands on ``path`` and what lies ahead.
+
+    The robot's place is the projection onto the earliest of the first ``m`` segments
+    that is about as near as the nearest (where a path doubles back, like zig-zag lanes,
+    the robot keeps its place), moved on to the nearest point of that stretch. Returns
+    ``(ok, heading of the path there, at a corner, distance to stop at — the next sharp
+    corner or the end —, heading after that corner (nan: none), carrot x, carrot y)``;
+    ``ok`` is false when nothing of length lies ahead. Corners within ``corner_tolerance``
+    ahead are passed (the robot is at them); the carrot lies ``lookahead`` along the path,
+    straight on past the next corner.
+    """
+    nan = math.nan
+    tq = np.empty(m)
+    l2s = np.empty(m)
+    qx = np.empty(m)
+    qy = np.empty(m)
+    dq = np.empty(m)
+    for i in range(m):
+        ax = path[i, 0]
+        ay = path[i, 1]
+        ex = path[i + 1, 0] - ax
+        ey = path[i + 1, 1] - ay
+        l2 = ex * ex + ey * ey
+        t = ((x - ax) * ex + (y - ay) * ey) / max(l2, 1e-12) if l2 > 1e-12 else 0.0
+        t = min(max(t, 0.0), 1.0)
+        tq[i] = t
+        l2s[i] = l2
+        qx[i] = ax + t * ex
+        qy[i] = ay + t * ey
+        dq[i] = math.hypot(qx[i] - x, qy[i] - y)
+    dmin = dq.min()
+    j = 0
+    while dq[j] > dmin + 0.1:
+        j += 1
+    while j + 1 < m and dq[j + 1] <= dq[j]:
+        j += 1
+    # the polyline ahead: the projection, then the vertices after it, each step of no
+    # length dropped (a step keeps its own two ends)
+    n = path.shape[0] - j
+    px = np.empty(n)
+    py = np.empty(n)
+    sx = np.empty(n)
+    sy = np.empty(n)
+    sl = np.empty(n)
+    px[0] = qx[j]
+    py[0] = qy[j]
+    k = 0
+    lastx, lasty = qx[j], qy[j]
+    for i in range(j + 1, path.shape[0]):
+        dx = path[i, 0] - lastx
+        dy = path[i, 1] - lasty
+        d = math.hypot(dx, dy)
+        lastx, lasty = path[i, 0], path[i, 1]
+        if d > 1e-9:
+            sx[k] = dx
+            sy[k] = dy
+            sl[k] = d
+            k += 1
+            px[k] = path[i, 0]
+            py[k] = path[i, 1]
+    if k == 0:
+        return False, 0.0, False, 0.0, nan, 0.0, 0.0
+    head = np.empty(k)
+    for i in range(k):
+        head[i] = math.atan2(sy[i], sx[i])
+    two_pi = 2.0 * math.pi
+    # at a corner already: drop the stretch up to it
+    at_corner = False
+    s0 = 0  # first step still ahead
+    while True:
+        acc = 0.0
+        sharp = -1
+        for i in range(s0, k - 1):
+            acc += sl[i]
+            turn = abs((head[i + 1] - head[i] + math.pi) % two_pi - math.pi)
+            if turn > corner_angle:
+                sharp = i
+                break
+        if sharp >= 0 and acc < corner_tolerance:
+            at_corner = True
+            s0 = sharp + 1
+            continue
+        break
+    if not at_corner and j > 0 and tq[j] * math.sqrt(l2s[j]) < corner_tolerance \
+            and l2s[j - 1] > 1e-12:
+        # just past a corner (the projection sits on the vertex after it)
+        hp = math.atan2(path[j, 1] - path[j - 1, 1], path[j, 0] - path[j - 1, 0])
+        at_corner = abs((head[s0] - hp + math.pi) % two_pi - math.pi) > corner_angle
+    # distance to stop at: the next sharp corner, or the path's end
+    stop_at = sharp + 1 if sharp >= 0 else k  # steps up to the stop
+    d_stop = 0.0
+    for i in range(s0, stop_at):
+        d_stop += sl[i]
+    corner_head = head[sharp + 1] if sharp >= 0 else nan
+    # carrot: lookahead along the path, straight on past the corner
+    if lookahead >= d_stop:
+        i = stop_at - 1
+        ux = sx[i] / sl[i]
+        uy = sy[i] / sl[i]
+        cx = px[stop_at] + (lookahead - d_stop) * ux
+        cy = py[stop_at] + (lookahead - d_stop) * uy
+    else:
+        acc = 0.0
+        i = s0
+        while acc + sl[i] < lookahead:
+            acc += sl[i]
+            i += 1
+        cx = px[i] + (lookahead - acc) * sx[i] / sl[i]
+        cy = py[i] + (lookahead - acc) * sy[i] / sl[i]
+    return True, head[s0], at_corner, d_stop, corner_head, cx, cy
 
 
 def _points_within(path: np.ndarray, length: float) -> int:
