@@ -3,6 +3,7 @@ drive it, and measure what the cleaning strip really covered (from the true path
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
@@ -11,7 +12,7 @@ import numpy as np
 from cleanbot.core.errors import CleanbotError
 
 __all__ = ["RoomResult", "CleaningHead", "zone_coverage", "true_floor_coverage", "clean_rooms",
-           "open_spot", "cleaning_navigator"]
+           "open_spot", "still_to_clean", "cleaning_navigator"]
 
 
 class CleaningHead:
@@ -85,6 +86,34 @@ def open_spot(grid, mask: np.ndarray):
     return grid.cell_to_world(r, c)
 
 
+def still_to_clean(mask: np.ndarray, cleaned: np.ndarray, width_cells: float) -> np.ndarray:
+    """The part of ``mask`` a room's plan covers: all of it but the cleaned areas at least
+    two cleaning widths (``width_cells``, in cells) across.
+
+    A strip the robot cleaned on its way through — a detour round a person, a transit
+    with the brushes on — is left in: cut out, it would leave slivers on both sides
+    narrower than the robot, which no lane reaches, and the rest of the room unplanned.
+
+    >>> m = np.ones((30, 30), bool); c = np.zeros_like(m)
+    >>> c[:, 10:14] = True                   # a transit strip four cells wide
+    >>> int(still_to_clean(m, c, 6).sum())   # re-planned whole
+    900
+    >>> c[:, :20] = True                     # two thirds of the room cleaned
+    >>> int(still_to_clean(m, c, 6).sum())
+    300
+    """
+    from scipy import ndimage
+
+    r = max(1, int(math.ceil(width_cells)))
+    yy, xx = np.mgrid[-r : r + 1, -r : r + 1]
+    disc = xx * xx + yy * yy <= r * r
+    # opening: what a disc two widths across fits into; the border counts as cleaned so
+    # that a cleaned area against the map's edge is not shrunk by it
+    wide = ndimage.binary_opening(np.pad(cleaned, r + 1, constant_values=True), disc)
+    wide = wide[r + 1 : -(r + 1), r + 1 : -(r + 1)] & cleaned
+    return mask & ~wide
+
+
 def clean_rooms(nav, grid, robot, rooms: Sequence[tuple[str, np.ndarray]], *, cleaned,
                 keepout=(), on_room: Callable[[RoomResult], None] | None = None,
                 on_plan: Callable | None = None, head: CleaningHead | None = None,
@@ -147,7 +176,8 @@ def clean_rooms(nav, grid, robot, rooms: Sequence[tuple[str, np.ndarray]], *, cl
 
 def _clean_room(nav, grid, robot, res: RoomResult, mask, cleaned, keepout, on_plan, head,
                 params, tracker=None, aim: bool = True) -> None:
-    """Plan ``mask`` minus what is ``cleaned``, drive it, and fill in ``res``."""
+    """Plan ``mask`` minus what is ``cleaned`` (:func:`still_to_clean`), drive it, and
+    fill in ``res``."""
     from cleanbot.coverage.planner import plan_coverage
     from cleanbot.mission.coverage_execution import execute_plan
 
@@ -156,8 +186,8 @@ def _clean_room(nav, grid, robot, res: RoomResult, mask, cleaned, keepout, on_pl
                                if z.name.startswith(("cliff:", "bump"))]
     try:
         start = nav.pose if nav.pose is not None else None
-        plan = plan_coverage(grid, mask & ~cleaned, robot, start=start, keepout=keepout,
-                             params=params)
+        todo = still_to_clean(mask, cleaned, robot.cleaning_width / grid.resolution)
+        plan = plan_coverage(grid, todo, robot, start=start, keepout=keepout, params=params)
     except CleanbotError as e:
         res.error = str(e)
     else:
