@@ -120,7 +120,8 @@ def _box_scan(g, pose, n=90):
     return LaserScan(r, 0.0, 2 * math.pi / n, 0.1, 3.5)
 
 
-@pytest.mark.parametrize("max_fit, injected", [(0.6, False), (1.0, True)])
+@pytest.mark.parametrize("max_fit, injected", [(AmclParams().recovery_max_fit, False),
+                                               (1.0, True)])
 def test_a_dip_of_the_likelihood_averages_injects_only_when_the_fit_is_poor(max_fit, injected):
     # a person hides an eighth of the walls: w_fast drops below w_slow, but the estimate
     # still explains the scan, so no particles are scattered over the floor by default
@@ -144,7 +145,7 @@ def test_a_dip_of_the_likelihood_averages_injects_only_when_the_fit_is_poor(max_
     assert not calls and amcl.w_slow > 0
     for k in range(30, 40):
         est = step(k, hide=True)
-    assert amcl.w_fast < amcl.w_slow and est.fit >= 0.6
+    assert amcl.w_fast < amcl.w_slow and est.fit >= AmclParams().recovery_max_fit
     assert bool(calls) == injected
     assert est.pose.distance_to(Pose2D(truth.x, truth.y, truth.theta + 0.2)) < 0.05
 

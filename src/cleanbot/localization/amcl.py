@@ -195,7 +195,7 @@ class AmclParams:
     recovery_alpha_slow: float = 0.001
     recovery_alpha_fast: float = 0.1
     recovery_min_fraction: float = 0.05
-    recovery_max_fit: float = 0.6
+    recovery_max_fit: float = 0.8
     recovery_candidates: int = 16
     recovery_beams: int = 24
     recovery_refine_iterations: int = 4
