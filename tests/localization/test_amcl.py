@@ -50,6 +50,24 @@ def test_low_variance_resampling_counts_are_within_one_of_expected(w, n, seed):
     assert np.all(counts[w == 0] == 0)
 
 
+@settings(max_examples=40, derandomize=True, deadline=None)
+@given(st.floats(-2.0, 1.0), st.integers(0, 2**31))
+def test_kld_count_is_the_first_sample_count_that_covers_its_bins(log_spread, seed):
+    from cleanbot.localization.amcl import _kld_stop
+
+    rng = np.random.default_rng(seed)
+    s = 10.0**log_spread
+    parts = np.column_stack([rng.normal(3, s, 600), rng.normal(-2, s, 600),
+                             rng.uniform(-math.pi, math.pi, 600) * min(1.0, s)])
+    n = _kld_stop(parts, 0.5, math.radians(10), 0.05, 0.99, 50, 600)
+    k = np.array([len({(math.floor(x / 0.5), math.floor(y / 0.5),
+                        math.floor((t + math.pi) / math.radians(10)))
+                       for x, y, t in parts[:i].tolist()}) for i in range(1, 601)])
+    need = np.maximum(kld_limit(k, 0.05, 0.99), 50)
+    ok = np.flatnonzero(np.arange(1, 601) >= need)
+    assert n == (ok[0] + 1 if ok.size else 600)
+
+
 def _box_map():
     data = np.zeros((40, 60), np.int8)
     data[[0, -1], :] = 100

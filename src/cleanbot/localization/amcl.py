@@ -111,6 +111,8 @@ from collections import deque
 from dataclasses import dataclass, fields
 
 import numpy as np
+from numba import njit, types
+from numba.typed import Dict
 
 from cleanbot.core.errors import CleanbotError, ConfigError
 from cleanbot.core.geometry import Pose2D, compose_arrays, wrap_angle
@@ -316,6 +318,32 @@ def kld_limit(k, kld_err: float, kld_z: float):
     n = np.ceil(km1 / (2.0 * kld_err) * x * x * x)
     n = np.where(k <= 1.0, 0.0, n)
     return n.astype(np.int64)
+
+
+@njit(cache=True)
+def _kld_stop(parts, bin_xy, bin_yaw, kld_err, kld_z, min_particles, max_particles):
+    """The first ``n`` with ``n >= max(kld_limit(k(n)), min_particles)``, ``k(n)`` the bins
+    (as :meth:`Amcl._bin_keys`) occupied by the first ``n`` of ``parts``; else
+    ``max_particles``."""
+    seen = Dict.empty(key_type=types.int64, value_type=types.boolean)
+    k = 0
+    for i in range(parts.shape[0]):
+        bx = np.int64(math.floor(parts[i, 0] / bin_xy))
+        by = np.int64(math.floor(parts[i, 1] / bin_xy))
+        bt = np.int64(math.floor((parts[i, 2] + math.pi) / bin_yaw))
+        key = (bx * 1_000_003 + by) * 1_009 + bt
+        if key not in seen:
+            seen[key] = True
+            k += 1
+        need = 0
+        if k > 1:  # kld_limit, term for term
+            km1 = max(k - 1.0, 1.0)
+            b = 2.0 / (9.0 * km1)
+            x = 1.0 - b + math.sqrt(b) * kld_z
+            need = int(math.ceil(km1 / (2.0 * kld_err) * x * x * x))
+        if i + 1 >= max(need, min_particles):
+            return i + 1
+    return max_particles
 
 
 def low_variance_resample(weights: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -862,15 +890,8 @@ class Amcl:
         p = self.params
         cand = low_variance_resample(self.weights, p.max_particles, self.rng)
         cand = cand[self.rng.permutation(cand.size)]
-        keys = self._bin_keys(self.particles[cand])
-        _, first = np.unique(keys, return_index=True)
-        is_first = np.zeros(keys.size, dtype=np.int64)
-        is_first[first] = 1
-        k = np.cumsum(is_first)
-        n = np.arange(1, keys.size + 1)
-        need = np.maximum(kld_limit(k, p.kld_err, p.kld_z), p.min_particles)
-        ok = np.flatnonzero(n >= need)
-        return int(n[ok[0]]) if ok.size else p.max_particles
+        return _kld_stop(np.ascontiguousarray(self.particles[cand]), p.kld_bin_xy,
+                         p.kld_bin_yaw, p.kld_err, p.kld_z, p.min_particles, p.max_particles)
 
     def _resample(self, inject: float, points: np.ndarray, beams: Beams) -> None:
         p = self.params
