@@ -367,17 +367,31 @@ def _carrot(path: np.ndarray, x: float, y: float, lookahead: float,
     """The point ``lookahead`` metres along ``path`` beyond its closest vertex to (x, y),
     the closest vertex being looked for among the first ``search`` vertices only (a path
     that doubles back, like coverage lanes, must not make the robot jump to a later part)."""
-    d = np.hypot(path[:search, 0] - x, path[:search, 1] - y)
-    i = int(np.argmin(d))
-    seg = np.hypot(*np.diff(path[i:], axis=0).T) if len(path) - i > 1 else np.zeros(0)
-    acc = np.concatenate([[0.0], np.cumsum(seg)])
-    j = int(np.searchsorted(acc, lookahead))
-    if j >= len(acc):
-        return float(path[-1, 0]), float(path[-1, 1]), i
-    # interpolate on segment (j-1, j)
-    t = (lookahead - acc[j - 1]) / max(seg[j - 1], 1e-12)
-    p = path[i + j - 1] + t * (path[i + j] - path[i + j - 1])
-    return float(p[0]), float(p[1]), i
+    cx, cy, i = _carrot_along(path, x, y, lookahead, -1 if search is None else int(search))
+    return cx, cy, i
+
+
+@njit(cache=True)
+def _carrot_along(path, x, y, lookahead, search):
+    n = path.shape[0]
+    m = n if search < 0 else min(search, n)
+    best = np.inf
+    i = 0
+    for k in range(m):
+        d = math.hypot(path[k, 0] - x, path[k, 1] - y)
+        if d < best:
+            best = d
+            i = k
+    acc = 0.0
+    for k in range(i, n - 1):
+        dx = path[k + 1, 0] - path[k, 0]
+        dy = path[k + 1, 1] - path[k, 1]
+        s = math.hypot(dx, dy)
+        if acc + s >= lookahead:  # on this segment: interpolate
+            t = (lookahead - acc) / max(s, 1e-12)
+            return path[k, 0] + t * dx, path[k, 1] + t * dy, i
+        acc += s
+    return path[n - 1, 0], path[n - 1, 1], i
 
 
 class DWAController:
