@@ -21,6 +21,7 @@ from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
 from cleanbot.control.dwa import DWAController, DWAParams
 from cleanbot.control.progress import GoalChecker, ProgressChecker
@@ -772,13 +773,29 @@ def _length(xy: np.ndarray) -> float:
 def _advance(route: np.ndarray, k: int, pose: Pose2D, window: float = 0.6) -> int:
     """Progress index along ``route``: the closest point within ``window`` metres of
     path ahead of ``k`` (never going back, never jumping to a neighbouring lane)."""
-    seg = np.hypot(*np.diff(route[k:], axis=0).T)
-    along = np.concatenate([[0.0], np.cumsum(seg)])
-    n = int(np.searchsorted(along, window, side="right"))
-    cand = route[k : k + max(n, 1)]
-    d = np.hypot(cand[:, 0] - pose.x, cand[:, 1] - pose.y)
-    i = int(np.argmin(d))
-    return k + i if d[i] < 0.5 else k
+    return int(_advance_index(np.ascontiguousarray(route, dtype=np.float64), int(k),
+                              float(pose.x), float(pose.y), float(window)))
+
+
+@njit(cache=True)
+def _advance_index(route, k, x, y, window):
+    n = route.shape[0]
+    # the points of the route within ``window`` of travel from point k (at least k)
+    last = k
+    along = 0.0
+    for j in range(k, n - 1):
+        along += math.hypot(route[j + 1, 0] - route[j, 0], route[j + 1, 1] - route[j, 1])
+        if along > window:
+            break
+        last = j + 1
+    best = np.inf
+    i = k
+    for j in range(k, min(last, n - 1) + 1):
+        d = math.hypot(route[j, 0] - x, route[j, 1] - y)
+        if d < best:
+            best = d
+            i = j
+    return i if best < 0.5 else k
 
 
 class _RouteFollower:
