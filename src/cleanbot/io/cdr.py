@@ -37,10 +37,14 @@ import struct
 from collections.abc import Sequence
 from functools import lru_cache
 
-from cleanbot.core.errors import ConfigError
 from cleanbot.core.geometry import Pose2D
 from cleanbot.core.types import Odometry, Twist
-from cleanbot.io.ros_messages import _covariance, quaternion_from_yaw
+from cleanbot.io.ros_messages import (
+    _covariance,
+    check_transform_frames,
+    quaternion_from_yaw,
+    stamp_parts,
+)
 
 __all__ = [
     "CDR_LE_HEADER",
@@ -53,7 +57,6 @@ __all__ = [
 #: The CDR encapsulation header of little-endian plain CDR (``CDR_LE``).
 CDR_LE_HEADER = b"\x00\x01\x00\x00"
 
-_NS_PER_S = 1_000_000_000
 _ZERO_COVARIANCE = bytes(36 * 8)
 
 #: ``geometry_msgs/Twist``: the header and six float64 (linear x y z, angular x y z).
@@ -76,13 +79,6 @@ def _strings_block(pos: int, strings: tuple[str, ...]) -> tuple[bytes, int]:
         out += struct.pack("<I", len(data)) + data
     out += bytes(_pad(pos + len(out), 8))
     return bytes(out), pos + len(out)
-
-
-def _stamp(stamp_ns: int) -> tuple[int, int]:
-    stamp_ns = int(stamp_ns)
-    if stamp_ns < 0:
-        raise ConfigError(f"a ROS time stamp must be >= 0 ns, got {stamp_ns}")
-    return divmod(stamp_ns, _NS_PER_S)
 
 
 #: The twist of ``nav_msgs/Odometry`` (six float64), between the two covariances.
@@ -121,7 +117,7 @@ def odometry_cdr(
     bytes
         The serialized message with its encapsulation header.
     """
-    sec, nanosec = _stamp(stamp_ns)
+    sec, nanosec = stamp_parts(stamp_ns)
     head, block = _odometry_layout(str(frame_id), str(child_frame_id))
     pose = odom.pose
     qx, qy, qz, qw = quaternion_from_yaw(pose.theta)
@@ -150,10 +146,7 @@ def _tf_layout(frames: tuple[tuple[str, str], ...]) -> tuple[struct.Struct, tupl
     blocks = []
     pos = 4
     for parent, child in frames:
-        if not parent or not child or parent == child:
-            raise ConfigError(
-                f"a transform needs two different frame ids, got {parent!r}, {child!r}"
-            )
+        check_transform_frames(parent, child)
         pos += _pad(pos, 4) + 8
         block, pos = _strings_block(pos, (parent, child))
         pos += 7 * 8
@@ -176,7 +169,7 @@ def tf_message_cdr(transforms: Sequence[tuple[str, str, Pose2D, float]], stamp_n
     bytes
         The serialized message with its encapsulation header.
     """
-    sec, nanosec = _stamp(stamp_ns)
+    sec, nanosec = stamp_parts(stamp_ns)
     frames = []
     values: list = [CDR_LE_HEADER, 0]
     for parent, child, pose, z in transforms:
@@ -204,7 +197,7 @@ def _twist_stamped_layout(frame_id: str) -> tuple[struct.Struct, bytes]:
 def twist_stamped_cdr(twist: Twist, stamp_ns: int, *, frame_id: str = "base_link") -> bytes:
     """CDR of ``geometry_msgs/TwistStamped``: the bytes of ``serialize_cdr`` of
     :func:`~cleanbot.io.ros_messages.twist_stamped_msg` with the same arguments."""
-    sec, nanosec = _stamp(stamp_ns)
+    sec, nanosec = stamp_parts(stamp_ns)
     layout, block = _twist_stamped_layout(str(frame_id))
     return layout.pack(
         CDR_LE_HEADER, sec, nanosec, block, float(twist.v), 0.0, 0.0, 0.0, 0.0, float(twist.w)

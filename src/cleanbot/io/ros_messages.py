@@ -43,11 +43,13 @@ __all__ = [
     "ROS_DISTRO",
     "typestore",
     "to_nanoseconds",
+    "stamp_parts",
     "time_msg",
     "header_msg",
     "quaternion_from_yaw",
     "yaw_from_quaternion",
     "pose_msg",
+    "check_transform_frames",
     "transform_msg",
     "tf_message",
     "laser_scan_msg",
@@ -86,12 +88,21 @@ def to_nanoseconds(t: float) -> int:
     return int(round(t * 1e9))
 
 
-def time_msg(stamp_ns: int):
-    """``builtin_interfaces/Time`` of a stamp in nanoseconds."""
+def stamp_parts(stamp_ns: int) -> tuple[int, int]:
+    """``(sec, nanosec)`` of a stamp in nanoseconds, refusing a negative one.
+
+    >>> stamp_parts(1_500_000_001)
+    (1, 500000001)
+    """
     stamp_ns = int(stamp_ns)
     if stamp_ns < 0:
         raise ConfigError(f"a ROS time stamp must be >= 0 ns, got {stamp_ns}")
-    sec, nanosec = divmod(stamp_ns, 1_000_000_000)
+    return divmod(stamp_ns, 1_000_000_000)
+
+
+def time_msg(stamp_ns: int):
+    """``builtin_interfaces/Time`` of a stamp in nanoseconds."""
+    sec, nanosec = stamp_parts(stamp_ns)
     return _types()["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec)
 
 
@@ -129,10 +140,15 @@ def pose_msg(pose: Pose2D):
     )
 
 
-def transform_msg(parent: str, child: str, pose: Pose2D, stamp_ns: int, *, z: float = 0.0):
-    """``geometry_msgs/TransformStamped``: ``child``'s pose in ``parent`` (height ``z``)."""
+def check_transform_frames(parent: str, child: str) -> None:
+    """Refuse a transform without two different, non-empty frame ids."""
     if not parent or not child or parent == child:
         raise ConfigError(f"a transform needs two different frame ids, got {parent!r}, {child!r}")
+
+
+def transform_msg(parent: str, child: str, pose: Pose2D, stamp_ns: int, *, z: float = 0.0):
+    """``geometry_msgs/TransformStamped``: ``child``'s pose in ``parent`` (height ``z``)."""
+    check_transform_frames(parent, child)
     t = _types()
     return t["geometry_msgs/msg/TransformStamped"](
         header=header_msg(stamp_ns, parent),
