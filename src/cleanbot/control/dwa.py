@@ -367,8 +367,7 @@ def _carrot(path: np.ndarray, x: float, y: float, lookahead: float,
     """The point ``lookahead`` metres along ``path`` beyond its closest vertex to (x, y),
     the closest vertex being looked for among the first ``search`` vertices only (a path
     that doubles back, like coverage lanes, must not make the robot jump to a later part)."""
-    cx, cy, i = _carrot_along(path, x, y, lookahead, -1 if search is None else int(search))
-    return cx, cy, i
+    return _carrot_along(path, x, y, lookahead, -1 if search is None else int(search))
 
 
 @njit(cache=True)
@@ -573,7 +572,7 @@ def _track_geometry(path, m, x, y, corner_angle, corner_tolerance, lookahead):
         ex = path[i + 1, 0] - ax
         ey = path[i + 1, 1] - ay
         l2 = ex * ex + ey * ey
-        t = ((x - ax) * ex + (y - ay) * ey) / max(l2, 1e-12) if l2 > 1e-12 else 0.0
+        t = ((x - ax) * ex + (y - ay) * ey) / l2 if l2 > 1e-12 else 0.0
         t = min(max(t, 0.0), 1.0)
         tq[i] = t
         l2s[i] = l2
@@ -667,8 +666,25 @@ def _points_within(path: np.ndarray, length: float) -> int:
     least two when it has them)."""
     if len(path) < 2:
         return len(path)
-    along = np.cumsum(np.hypot(*np.diff(path, axis=0).T))
-    return max(2, int(np.searchsorted(along, length, side="right")) + 1)
+    return max(2, last_within(path, 0, length) + 1)
+
+
+@njit(cache=True)
+def last_within(xy, k, length):
+    """Index of the last point of the polyline ``xy`` (N, 2) within ``length`` m of travel
+    along it from point ``k`` (``k`` itself when the next one is further).
+
+    >>> last_within(np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [3.0, 0.0]]), 1, 1.5)
+    2
+    """
+    last = k
+    along = 0.0
+    for j in range(k, xy.shape[0] - 1):
+        along += math.hypot(xy[j + 1, 0] - xy[j, 0], xy[j + 1, 1] - xy[j, 1])
+        if along > length:
+            break
+        last = j + 1
+    return last
 
 
 def _arc_points(pose: Pose2D, v: float, w: float, sim_time: float, sim_dt: float) -> np.ndarray:

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
-from cleanbot.control.dwa import DWAController, DWAParams
+from cleanbot.control.dwa import DWAController, DWAParams, last_within
 from cleanbot.control.progress import GoalChecker, ProgressChecker
 from cleanbot.control.recoveries import BackUp, Spin, Wait
 from cleanbot.core.errors import (
@@ -477,13 +477,8 @@ class Navigator:
         d = np.hypot(xy[:search, 0] - pose.x, xy[:search, 1] - pose.y)
         i = int(np.argmin(d))
         look = self.params.blocked_lookahead
-        n = 64  # the vertices within the lookahead, without measuring the whole route
-        while True:
-            seg = xy[i : i + n]
-            along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(seg, axis=0).T))])
-            if along[-1] > look or i + n >= len(xy):
-                break
-            n *= 4
+        seg = xy[i : last_within(xy, i, look) + 1]  # not measuring the whole route ahead
+        along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(seg, axis=0).T))])
         ahead = seg[(along <= look) & (along > 0.25)]
         if len(ahead) == 0:
             return False
@@ -779,18 +774,9 @@ def _advance(route: np.ndarray, k: int, pose: Pose2D, window: float = 0.6) -> in
 
 @njit(cache=True)
 def _advance_index(route, k, x, y, window):
-    n = route.shape[0]
-    # the points of the route within ``window`` of travel from point k (at least k)
-    last = k
-    along = 0.0
-    for j in range(k, n - 1):
-        along += math.hypot(route[j + 1, 0] - route[j, 0], route[j + 1, 1] - route[j, 1])
-        if along > window:
-            break
-        last = j + 1
     best = np.inf
     i = k
-    for j in range(k, min(last, n - 1) + 1):
+    for j in range(k, last_within(route, k, window) + 1):
         d = math.hypot(route[j, 0] - x, route[j, 1] - y)
         if d < best:
             best = d
