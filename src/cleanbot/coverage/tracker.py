@@ -97,14 +97,10 @@ class CoverageTracker:
         if r < 0 or c < 0 or r + window.h > self.cleaned.shape[0] \
                 or c + window.w > self.cleaned.shape[1]:
             raise ValueError("the window lies outside the tracked cells")
-        v = object.__new__(CoverageTracker)
-        v.grid = self.grid
-        v.r0, v.c0 = int(window.r0), int(window.c0)
+        v = CoverageTracker(self.grid, 0.0, window)
         v.cleaned = self.cleaned[r : r + window.h, c : c + window.w]
         v.first_time = self.first_time[r : r + window.h, c : c + window.w]
         v.radius_cells = self.radius_cells
-        v._last = None
-        v.poses = []
         return v
 
     def _to_cells(self, x, y):

@@ -464,15 +464,23 @@ class MissionExecutive:
             # that a resumed mission and the way home avoid them too
             s.cliff_zones = merge_cliff_zones(s.cliff_zones, nav.keepout_zones)
 
-        def on_room(res):
-            keep_cliffs()
-            s.skipped_narrow += [{"room": res.name, **d} for d in res.skipped]
-            for r in res.reasons:
+        def count(reasons):
+            for r in reasons:
                 s.recoveries[r] = s.recoveries.get(r, 0) + 1
+
+        def record(res):
+            # the room's failure (if any) and coverage, replacing an earlier try's
+            s.failures = [f for f in s.failures if f.get("room") != res.name]
             if not res.succeeded:
                 s.failures.append({"step": "clean", "room": res.name,
                                    "reason": res.error or ", ".join(res.reasons) or "incomplete"})
             s.room_coverage[res.name] = round(res.coverage, 4)
+
+        def on_room(res):
+            keep_cliffs()
+            s.skipped_narrow += [{"room": res.name, **d} for d in res.skipped]
+            count(res.reasons)
+            record(res)
             s.rooms_todo.remove(res.name)
             s.rooms_done.append(res.name)
             self._save_state()
@@ -482,14 +490,8 @@ class MissionExecutive:
         def on_retry(res):
             keep_cliffs()
             # the second try's recoveries are counted; the room's failure is what is left
-            for r in res.reasons[res.reasons.index("retry") + 1:]:
-                s.recoveries[r] = s.recoveries.get(r, 0) + 1
-            s.recoveries["retry"] = s.recoveries.get("retry", 0) + 1
-            s.failures = [f for f in s.failures if f.get("room") != res.name]
-            if not res.succeeded:
-                s.failures.append({"step": "clean", "room": res.name,
-                                   "reason": ", ".join(res.reasons) or "incomplete"})
-            s.room_coverage[res.name] = round(res.coverage, 4)
+            count(res.reasons[res.reasons.index("retry"):])
+            record(res)
             self._save_state()
 
         rooms = [(n, self.room_map.room_mask(n)) for n in list(s.rooms_todo)]
