@@ -172,3 +172,56 @@ def test_push_clear_moves_points_out_of_a_legs_reach_and_leaves_the_rest():
     assert out[2] == pytest.approx(pts[2])  # far enough already
     inside = push_clear(costs, 0.05, (0.0, 0.0), [[0.52, 0.52]], 0.2)
     assert inside[0] == pytest.approx([0.52, 0.52])  # inside the cell: left where it is
+
+
+def _inflated(data, res=RES, inscribed=0.165):
+    from cleanbot.maps.costmap import CellBounds, Costmap2D
+    from cleanbot.maps.layers.inflation import InflationLayer
+
+    cm = Costmap2D(np.array(data, np.uint8), res)
+    layer = InflationLayer(None, inscribed)
+    layer.match_size(cm)
+    layer.update_costs(cm, CellBounds.full(cm.shape))
+    return cm.data, layer
+
+
+def test_robot_params_keep_the_body_off_a_small_obstacle_beside_the_path():
+    # a pet's rim (one lethal cell) reaches 1.5 cm into the body's sweep while its cell
+    # centre stays outside the inscribed radius: the inscribed-cost test alone grazes it
+    class Body:
+        body_radius = 0.165
+        max_linear_speed = 0.3
+        max_angular_speed = 1.5
+        max_linear_accel = 1.0
+        max_angular_accel = 7.0
+
+    data = empty()
+    data[36, 40] = 254  # square y 1.80..1.85: its top edge 0.15 m below the path
+    costs, layer = _inflated(data)
+    path = np.column_stack([np.linspace(1.0, 3.5, 51), np.full(51, 2.0)])
+    start = Pose2D(1.0, 2.0, 0.0)
+    plain = DWAController(DWAParams(body_radius=0.165))
+    p = DWAParams.from_robot(Body())
+    assert p.clearance_radius == pytest.approx(0.175)
+    exact = DWAController(p)
+    sure = layer.sure_clear_below(p.clearance_radius)
+    assert sure > 0
+    ends = []
+    for ctl, kw in ((plain, {}), (exact, {}), (exact, {"sure_clear": sure})):
+        pose, cur, closest = start, Twist(0.2, 0.0), np.inf
+        for _ in range(60):
+            r = ctl.compute(pose, cur, path, costs, RES, (0.0, 0.0), **kw)
+            cur = r.twist
+            th = pose.theta + cur.w * 0.1
+            pose = Pose2D(pose.x + cur.v * 0.1 * math.cos(th), pose.y + cur.v * 0.1 *
+                          math.sin(th), th)
+            dy = max(0.0, 1.80 - pose.y, pose.y - 1.85)
+            dx = max(0.0, 2.00 - pose.x, pose.x - 2.05)
+            closest = min(closest, math.hypot(dx, dy))
+        assert pose.x > 2.5  # got past it
+        ends.append(pose.as_array())
+        if ctl is plain:
+            assert closest < 0.165  # the body overlapped the pet's cell
+        else:
+            assert closest >= 0.165  # never touched
+    assert np.array_equal(ends[1], ends[2])  # skipping the disc where it is sure changes nothing

@@ -126,3 +126,32 @@ def test_edge_distances_pinned():
     # never cheaper than Nav2's centre distances would make it
     nav2, _ = _inflate(data)
     assert np.all(out >= nav2)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 2**31 - 1),
+    radius=st.floats(0.0, 0.25),
+    edge=st.booleans(),
+)
+def test_sure_clear_cost_means_the_disc_is_clear(seed, radius, edge):
+    # wherever the cost is below sure_clear_below(r), a disc of r around any point of
+    # that cell stays off every lethal cell's square (what lets the controller skip it)
+    from cleanbot.control.dwa import _disc_hits_lethal
+
+    rng = np.random.default_rng(seed)
+    data = np.where(rng.random((24, 24)) < 0.03, 254, 0).astype(np.uint8)
+    out, layer = _inflate(data, radius=0.55, inscribed=0.165, measure_to_edge=edge)
+    thr = layer.sure_clear_below(radius)
+    assert 0 <= thr <= 253
+    rows, cols = np.nonzero(out < thr)
+    for r, c in zip(rows[:60], cols[:60], strict=False):
+        for fx, fy in rng.random((4, 2)):
+            x, y = (c + fx) * 0.05, (r + fy) * 0.05
+            assert not _disc_hits_lethal(out, 0.05, 0.0, 0.0, x, y, radius), (r, c, x, y)
+
+
+def test_sure_clear_is_zero_beyond_the_inflation():
+    _, layer = _inflate(np.zeros((5, 5), np.uint8), radius=0.2)
+    assert layer.sure_clear_below(0.19) == 0  # 0.19 + 0.07 reaches past the 0.2 m radius
+    assert layer.sure_clear_below(0.05) > 0

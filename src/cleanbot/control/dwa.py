@@ -47,6 +47,9 @@ __all__ = ["DWAParams", "DWAController", "ControlResult", "rollout_scores", "foo
            "push_clear"]
 
 
+ROBOT_FOOTPRINT_MARGIN = 0.01  # m beyond the body radius, for DWAParams.from_robot
+
+
 @dataclass(frozen=True, kw_only=True)
 class DWAParams:
     max_v: float = 0.3
@@ -105,9 +108,13 @@ class DWAParams:
 
     @classmethod
     def from_robot(cls, robot, **overrides) -> DWAParams:
-        """Limits from a :class:`~cleanbot.robot.model.RobotModel`, the rest defaults."""
+        """Limits from a :class:`~cleanbot.robot.model.RobotModel`, the rest defaults, and
+        the exact body check on with ``ROBOT_FOOTPRINT_MARGIN``: the inscribed-cost test
+        alone measures from cell centres and lets the body touch a wall face or a pet's
+        rim by up to half a cell."""
         kw = dict(
             body_radius=robot.body_radius,
+            footprint_margin=ROBOT_FOOTPRINT_MARGIN,
             max_v=robot.max_linear_speed,
             max_w=robot.max_angular_speed,
             acc_v=robot.max_linear_accel,
@@ -239,7 +246,7 @@ def _arc_step(x, y, th, v, w, dt):
 
 @njit(cache=True)
 def _arc_free(costs, res, ox, oy, x, y, th, v, w, length, sim_dt, lethal, unknown_lethal,
-              radius):
+              radius, sure_clear):
     """Whether the constant-twist arc from (x, y, th) is free for ``length`` m (or, when it
     turns on the spot, for its first step)."""
     if abs(v) < 1e-9:
@@ -251,9 +258,10 @@ def _arc_free(costs, res, ox, oy, x, y, th, v, w, length, sim_dt, lethal, unknow
         if c == 255:
             if unknown_lethal:
                 return False
-            c = 0
-        if c >= lethal:
+        elif c >= lethal:
             return False
+        elif c < sure_clear:
+            continue
         if _disc_hits_lethal(costs, res, ox, oy, x, y, radius):
             return False
     return True
@@ -284,10 +292,12 @@ def rollout_scores(
     w_speed,
     max_v,
     radius=0.0,
+    sure_clear=0,
 ):
     """Score each (v, w) pair; ``inf`` marks a colliding arc (a cost of ``lethal`` or more
-    on the centre line, or — ``radius > 0`` — the body disc over a lethal cell). Returns
-    (scores, end poses)."""
+    on the centre line, or — ``radius > 0`` — the body disc over a lethal cell; the disc
+    is not looked at where the centre's cost is below ``sure_clear``). Returns (scores,
+    end poses)."""
     n = vs.shape[0]
     scores = np.empty(n)
     ends = np.empty((n, 3))
@@ -309,10 +319,13 @@ def rollout_scores(
                     ok = False
                     break
                 c = 0
+                check = True
+            else:
+                check = c >= sure_clear
             if c >= lethal:
                 ok = False
                 break
-            if radius > 0.0 and _disc_hits_lethal(costs, res, ox, oy, x, y, radius):
+            if check and radius > 0.0 and _disc_hits_lethal(costs, res, ox, oy, x, y, radius):
                 ok = False
                 break
             if c > worst:
@@ -431,9 +444,14 @@ class DWAController:
         origin_xy: tuple[float, float],
         *,
         search: int | None = None,
+        sure_clear: int = 0,
     ) -> ControlResult:
         """Best twist for following ``path`` (which should begin near the robot; its
-        closest vertex is looked for among the first ``search`` vertices, all if None)."""
+        closest vertex is looked for among the first ``search`` vertices, all if None).
+
+        ``sure_clear``: a cost below which a point is known to lie beyond the exact check's
+        radius from every lethal cell (see :meth:`InflationLayer.sure_clear_below`), so
+        that the body disc is only tested near obstacles; 0 tests it everywhere."""
         p = self.params
         path = np.ascontiguousarray(np.asarray(path, float).reshape(-1, 2))
         cx, cy, i0 = _carrot(path, pose.x, pose.y, p.lookahead, search)
@@ -447,7 +465,8 @@ class DWAController:
                 v, w, length = tw
                 if abs(v) < 1e-9 or _arc_free(
                         costs, float(resolution), ox, oy, pose.x, pose.y, pose.theta, v, w,
-                        length, p.sim_dt, p.lethal_cost, p.unknown_is_lethal, radius):
+                        length, p.sim_dt, p.lethal_cost, p.unknown_is_lethal, radius,
+                        sure_clear):
                     arc = _arc_points(pose, v, w, p.sim_time, p.sim_dt)
                     return ControlResult(Twist(v, w), True, arc, 1)
                 # the pursuit arc is refused (the robot is beside the path, next to a wall
@@ -457,7 +476,7 @@ class DWAController:
                 if self._corner is not None and self._corner[0] < p.corner_reach and not \
                         _arc_free(costs, float(resolution), ox, oy, pose.x, pose.y,
                                   pose.theta, v, 0.0, length, p.sim_dt, p.lethal_cost,
-                                  p.unknown_is_lethal, radius):
+                                  p.unknown_is_lethal, radius, sure_clear):
                     head = self._corner[1]  # a few cm short of a corner: turn here
                 herr = (head - pose.theta + math.pi) % (2.0 * math.pi) - math.pi
                 if abs(herr) > 0.03:
@@ -468,7 +487,7 @@ class DWAController:
                                              np.array([[pose.x, pose.y]]), 1)
                 elif _arc_free(costs, float(resolution), ox, oy, pose.x, pose.y, pose.theta,
                                v, 0.0, length, p.sim_dt, p.lethal_cost, p.unknown_is_lethal,
-                               radius):
+                               radius, sure_clear):
                     arc = _arc_points(pose, v, 0.0, p.sim_time, p.sim_dt)
                     return ControlResult(Twist(v, 0.0), True, arc, 1)
         if radius > 0:
@@ -493,7 +512,7 @@ class DWAController:
             pose.x, pose.y, pose.theta, vs, ws, local, cx, cy,
             p.sim_time, p.sim_dt, p.lethal_cost, p.unknown_is_lethal,
             p.path_scale, p.carrot_scale, p.align_scale, p.obstacle_scale, p.speed_scale,
-            p.max_v, radius,
+            p.max_v, radius, int(sure_clear),
         )
         valid = np.isfinite(scores)
         n_valid = int(valid.sum())

@@ -158,6 +158,9 @@ class Navigator:
         )
         self._filter_static_hits(grid)
         self.controller = DWAController(dwa or DWAParams.from_robot(robot))
+        # local costs low enough that the controller's exact body check can be skipped
+        self._sure_clear = self.local_costmap.layer("inflation").sure_clear_below(
+            self.controller.params.clearance_radius)
         self.goal_checker = GoalChecker(
             xy_tolerance=self.params.xy_tolerance, yaw_tolerance=self.params.yaw_tolerance
         )
@@ -683,7 +686,7 @@ class Navigator:
                     cm = self.local_costmap.costmap
                     res = self.controller.compute(
                         pose, self._last_obs.twist, path.xy[:200], cm.data, cm.resolution,
-                        (cm.origin.x, cm.origin.y), search=40,
+                        (cm.origin.x, cm.origin.y), search=40, sure_clear=self._sure_clear,
                     )
                     result.control_ms.append(1000.0 * (time.perf_counter() - tic))
                     if res.feasible:

@@ -147,6 +147,25 @@ class InflationLayer:
         lut[-1] = FREE_SPACE
         self._lut = lut
 
+    def sure_clear_below(self, radius: float) -> int:
+        """A cost below which every point of a cell lies more than ``radius`` m from the
+        square of every lethal cell (0 if no cost tells that, e.g. beyond the inflation).
+
+        A point within ``radius`` of a lethal square has that square's centre within
+        ``radius + res·√2`` of its own cell's centre, and costs fall with that distance
+        (with ``measure_to_edge`` the distance they are taken at is shorter still). Call
+        after :meth:`match_size`."""
+        res = self._resolution
+        if res <= 0.0:
+            return 0
+        reach = radius + res * math.sqrt(2.0)
+        if reach > self.cell_inflation_radius * res:
+            return 0
+        if self.params.measure_to_edge:
+            return int(edge_inflation_cost(np.array([reach]), self.inscribed_radius,
+                                           self.params.cost_scaling_factor)[0])
+        return int(self._lut[int(math.floor((reach / res) ** 2 + 1e-9))])
+
     def cost_table(self) -> np.ndarray:
         """Cost by squared cell distance ``0 .. radius²`` (last entry: outside the radius)."""
         return self._lut.copy()
