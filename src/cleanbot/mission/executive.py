@@ -207,7 +207,6 @@ class MissionExecutive:
         self.tracker = None
         self.sim = None
         self.io = None
-        self.nav = None
         self._stop = None
         self._pose_source = None
         self._bag = None
@@ -450,7 +449,6 @@ class MissionExecutive:
         nav, cparams = cleaning_navigator(self.io, self.grid, self.robot,
                                           keepout=self._keepout(), pose_source=self._pose_source)
         nav.on_cycle = on_cycle
-        self.nav = nav
         s.flags["room"] = True
 
         def on_plan(plan):
@@ -508,10 +506,10 @@ class MissionExecutive:
         from cleanbot.mission.navigator import Navigator
 
         s = self.state
-        nav = self.nav
-        if nav is None:
-            nav = Navigator(self.io, self.grid, self.robot, pose_source=self._pose_source,
-                            keepout=self._keepout())
+        # the way home is an ordinary trip: not the cleaning navigator's tight clearances
+        # and short patience with people in the way (the drop-offs found are kept)
+        nav = Navigator(self.io, self.grid, self.robot, pose_source=self._pose_source,
+                        keepout=self._keepout())
         home = Pose2D(*s.start_pose)
         res = nav.navigate_to(home)
         if not res.succeeded:
