@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from cleanbot.core.geometry import Pose2D
+from cleanbot.core.types import Twist
 from cleanbot.mission.navigator import Navigator
 from cleanbot.mission.pose_sources import AmclPose, GroundTruthPose, interpolate_pose
 from cleanbot.robot.description import load_robot_model
@@ -44,3 +45,28 @@ def test_ground_truth_source_returns_the_observation_pose():
         pose = Pose2D(1, 2, 3)
 
     assert GroundTruthPose().update(Obs()) == Pose2D(1, 2, 3)
+
+
+def test_wall_aligned_pose_takes_the_offset_out_near_walls():
+    # an estimate 2 cm off, next to the lounge's south-west corner of the true map
+    from cleanbot.mission.pose_sources import WallAlignedPose
+
+    robot = load_robot_model()
+    world = load_world("home")
+    grid = world.ground_truth_map(0.05)
+    sim = Simulator(world, robot, seed=1, start=Pose2D(0.45, 0.35, 0.4))
+
+    class Off:
+        status = "localized"
+
+        def update(self, obs):
+            return Pose2D(obs.pose.x + 0.02, obs.pose.y - 0.015, obs.pose.theta)
+
+    source = WallAlignedPose(Off(), grid, robot)
+    assert source.status == "localized"  # the inner source's attributes show through
+    errs = []
+    for _ in range(10):
+        obs = sim.step(Twist(), 0.1)
+        errs.append(source.update(obs).distance_to(obs.pose))
+    assert errs[0] > 0.02  # before the first scan: the inner estimate
+    assert max(errs[-5:]) < 0.006

@@ -209,12 +209,15 @@ def _clean_room(nav, grid, robot, res: RoomResult, mask, cleaned, keepout, on_pl
 
 
 def cleaning_navigator(robot_io, grid, robot, *, keepout=(), pose_source=None,
-                       margin: float | None = None):
+                       margin: float | None = None, align_walls: bool = True):
     """A coverage navigator and the matching planner parameters.
 
     ``margin`` is how far (m) the body keeps from walls, beyond its radius, in the plan,
     the controller and the blockage checks alike: a few millimetres on the true pose; on a
-    localizer's estimate (``pose_source``), its error has to fit in it too.
+    localizer's estimate (``pose_source``), what is left of its error has to fit in it
+    too. With ``align_walls`` the estimate is first moved onto the walls the lidar sees
+    next to the robot (:class:`~cleanbot.mission.pose_sources.WallAlignedPose`), which
+    takes most of that error out.
     """
     from dataclasses import replace
 
@@ -224,9 +227,12 @@ def cleaning_navigator(robot_io, grid, robot, *, keepout=(), pose_source=None,
         coverage_navigator,
         coverage_navigator_params,
     )
+    from cleanbot.mission.pose_sources import WallAlignedPose
 
+    if pose_source is not None and align_walls:
+        pose_source = WallAlignedPose(pose_source, grid, robot)
     if margin is None:
-        margin = 0.004 if pose_source is None else 0.025
+        margin = 0.004 if pose_source is None else 0.012 if align_walls else 0.025
     res = grid.resolution
     nav = coverage_navigator(
         robot_io, grid, robot, keepout=keepout, pose_source=pose_source,

@@ -14,7 +14,7 @@ import numpy as np
 
 from cleanbot.core.geometry import Pose2D, wrap_angle
 
-__all__ = ["PoseSource", "GroundTruthPose", "AmclPose", "interpolate_pose"]
+__all__ = ["PoseSource", "GroundTruthPose", "AmclPose", "WallAlignedPose", "interpolate_pose"]
 
 
 class PoseSource(Protocol):
@@ -80,6 +80,40 @@ class AmclPose:
         if self._initial is not None:
             return self._initial
         return odom
+
+
+class WallAlignedPose:
+    """A pose source whose estimate is moved by the wall alignment of each new scan.
+
+    ``inner`` gives the estimate (e.g. :class:`AmclPose`) on the map ``grid``; the
+    translation :class:`~cleanbot.localization.wall_align.WallAligner` finds on a scan
+    (``params``: its :class:`~cleanbot.localization.wall_align.WallAlignParams`) is kept
+    until the next one. Other attributes are the inner source's.
+    """
+
+    def __init__(self, inner, grid, robot, params=None) -> None:
+        from cleanbot.localization.wall_align import WallAligner
+
+        self.inner = inner
+        self.aligner = WallAligner(grid, params)
+        self._lidar = robot.lidar.pose
+        self._prev: tuple[float, Pose2D] | None = None
+        self.shift = (0.0, 0.0)
+
+    def update(self, obs) -> Pose2D:
+        pose = self.inner.update(obs)
+        if obs.scans:
+            scan = obs.scans[-1]
+            t0, before = self._prev if self._prev is not None else (obs.time, pose)
+            at = interpolate_pose(before, pose, t0, obs.time, scan.stamp)
+            tx, ty, _ = self.aligner.shift(scan, at @ self._lidar, at)
+            self.shift = (tx, ty)
+        self._prev = (obs.time, pose)
+        tx, ty = self.shift
+        return Pose2D(pose.x + tx, pose.y + ty, pose.theta)
+
+    def __getattr__(self, name):
+        return getattr(self.inner, name)
 
 
 def interpolate_pose(a: Pose2D | None, b: Pose2D, ta: float, tb: float, t: float) -> Pose2D:
