@@ -1,11 +1,19 @@
 """Exploration scenarios in the simulator: SLAM, frontiers, navigator, cliff sensors."""
 
+import math
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
 from cleanbot.core.geometry import Pose2D
 from cleanbot.exploration.evaluation import explored_fraction, map_agreement, reachable_free
-from cleanbot.mission.explorer import Explorer, ExplorerParams, crop_to_known
+from cleanbot.mission.explorer import (
+    Explorer,
+    ExplorerParams,
+    crop_to_known,
+    look_around_angle,
+)
 from cleanbot.robot.description import load_robot_model
 from cleanbot.sim.simulator import Simulator
 from cleanbot.sim.world import Cliff, Furniture, Room, Wall, World, box_polygon
@@ -35,6 +43,37 @@ def figures(w, res, start):
     reach = reachable_free(drops, (start.x, start.y))
     drop = (drops.data >= 65) & (truth.data < 65)
     return explored_fraction(res.map, truth, reach), map_agreement(res.map, truth, drop)
+
+
+class TurnRecorder:
+    """Stands in for the navigator: records the goals of the turn on the spot."""
+
+    def __init__(self, pose):
+        self.pose, self.goals = pose, []
+
+    def navigate_to(self, goal, check_yaw=False):
+        assert check_yaw
+        self.goals.append(goal)
+        self.pose = goal
+        return SimpleNamespace(succeeded=True)
+
+
+def test_look_around_turns_the_blind_sector_plus_a_short_turn_in_steps():
+    all_round = SimpleNamespace(angle_min=0.0, angle_max=2.0 * math.pi)
+    front = SimpleNamespace(angle_min=-0.75 * math.pi, angle_max=0.75 * math.pi)  # 270°
+    assert look_around_angle(all_round, 0.8) == pytest.approx(0.8)
+    assert look_around_angle(front, 0.8) == pytest.approx(0.5 * math.pi + 0.8)
+    assert look_around_angle(front, 10.0) == pytest.approx(2.0 * math.pi)
+    assert ROBOT.lidar.angle_max - ROBOT.lidar.angle_min == pytest.approx(2.0 * math.pi)
+    assert look_around_angle(ROBOT.lidar, ExplorerParams().look_around_turn) < 0.5 * math.pi
+    for angle, steps in ((0.8, 1), (0.5 * math.pi + 0.8, 2), (2.0 * math.pi, 3)):
+        nav = TurnRecorder(Pose2D(1.0, 2.0, 0.3))
+        Explorer._spin(None, nav, angle)
+        assert len(nav.goals) == steps
+        assert all((g.x, g.y) == (1.0, 2.0) for g in nav.goals)
+        yaws = np.unwrap([0.3] + [g.theta for g in nav.goals])
+        assert yaws[-1] - yaws[0] == pytest.approx(angle)
+        assert np.all(np.diff(yaws) <= 2.0 * math.pi / 3.0 + 1e-9)
 
 
 @pytest.mark.slow

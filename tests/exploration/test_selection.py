@@ -16,7 +16,12 @@ from cleanbot.exploration import (
     SelectionContext,
     detect_frontiers,
 )
-from cleanbot.exploration.selection import goal_regions, visible_unknown, wavefront
+from cleanbot.exploration.selection import (
+    SelectionParams,
+    goal_regions,
+    visible_unknown,
+    wavefront,
+)
 from cleanbot.maps.costmap import global_costmap
 from cleanbot.maps.grid import OccupancyGrid
 from cleanbot.planning.astar import AStarParams, astar_grid, cell_weights
@@ -125,3 +130,41 @@ def test_baseline_ranks_by_size_and_distance_and_aims_at_centroids():
     best = sel.best
     assert best.frontier.size == max(f.size for f in found)
     assert (best.goal.x, best.goal.y) == best.frontier.centroid
+
+
+def corridor_with_pocket(res=0.1):
+    """A 12 m x 1 m corridor open onto unknown space at its east end, with a 0.4 m hole
+    half-way along its north wall onto a small walled pocket of unknown cells."""
+    d = np.full((60, 170), -1, np.int8)
+    d[2:12, 2:122] = 0
+    d[1, 1:123] = d[12, 1:123] = 100
+    d[1:13, 1] = 100
+    d[12, 60:64] = -1  # the hole
+    d[13:18, 59] = d[13:18, 64] = 100
+    d[17, 59:65] = 100
+    return OccupancyGrid(d, res, Pose2D())
+
+
+def pocket_candidates(sel):
+    return [c for c in sel.ranked if c.frontier.xy[:, 1].mean() > 1.0]
+
+
+def test_a_small_pocket_is_not_worth_a_long_drive_but_is_taken_nearby():
+    g = corridor_with_pocket()
+    strict = PathCostSelector(SelectionParams(trip_gain=0.05))
+    for x, far in ((0.6, True), (5.6, False)):
+        pose = Pose2D(x, 0.7, 0.0)
+        ctx, fp = context(g, pose)
+        found = detect_frontiers(g, (pose.x, pose.y), fp).frontiers
+        assert len(found) == 2
+        (pocket,) = pocket_candidates(PathCostSelector(SelectionParams(trip_gain=0.0))
+                                      .select(found, ctx))
+        assert 0.1 < pocket.gain < 0.3
+        sel = strict.select(found, ctx)
+        # the open end, with much to see, is worth the drive from anywhere
+        assert any(c.frontier.xy[:, 0].mean() > 11.5 for c in sel.ranked)
+        assert not sel.unreachable
+        if far:
+            assert pocket.path_cost > 5.0 and not pocket_candidates(sel)
+        else:
+            assert pocket.path_cost < 1.5 and len(pocket_candidates(sel)) == 1

@@ -18,7 +18,8 @@ and a centroid can fall inside a wall or in unknown space. Here instead:
   which the path to the goal leaves: finishing the room ahead before driving back saves
   the trip back later.
 
-The score to minimise is ``path_cost + turn_weight * |turn| - gain_weight * gain``.
+The score to minimise is ``path_cost + turn_weight * |turn| - gain_weight * gain``; a goal
+whose gain is small for the length of the drive to it is not taken (``trip_gain``).
 """
 
 from __future__ import annotations
@@ -77,6 +78,11 @@ class SelectionParams:
         Range of those rays (m; ``None``: the lidar's range from the context).
     min_gain
         A goal that could show less unknown area than this (m²) is not worth a trip.
+    trip_gain
+        ... nor one whose gain is below ``min_gain + trip_gain * path_cost`` (m² per m of
+        path): a pocket of a few cells at the far end of the home (the shadow of a chair
+        leg, a gap the lidar left in a wall) is not worth crossing the home for; it is
+        taken when the robot passes near it, and left when exploration is otherwise done.
     goal_samples, goal_spacing
         Up to this many goal cells per frontier piece, this far apart (m), are compared.
     view_share
@@ -96,6 +102,7 @@ class SelectionParams:
     gain_rays: int = 120
     gain_range: float | None = None
     min_gain: float = 0.1
+    trip_gain: float = 0.05
     segment_length: float = 1.0
     goal_samples: int = 8
     goal_spacing: float = 0.25
@@ -103,7 +110,8 @@ class SelectionParams:
 
     def __post_init__(self) -> None:
         for name in ("goal_radius", "approach_weight", "gain_weight", "gain_cap",
-                     "turn_weight", "heading_lookahead", "min_gain", "segment_length"):
+                     "turn_weight", "heading_lookahead", "min_gain", "trip_gain",
+                     "segment_length"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0.0):
                 raise ConfigError(f"{name} must be a finite number >= 0, got {v}")
@@ -427,6 +435,9 @@ class PathCostSelector(FrontierSelector):
             r, c = int(rr[i]), int(cc[i])
             gain = float(gains[q])
             has_goal[k] = True
+            cost = float(dist[r, c])
+            if gain < p.min_gain + p.trip_gain * cost:
+                continue  # too little to see for so long a drive
             hr, hc = path_heading(parent, dist, (r, c), dist.shape, p.heading_lookahead)
             hx, hy = cm.cell_to_world(hr, hc)
             turn = 0.0
@@ -436,7 +447,6 @@ class PathCostSelector(FrontierSelector):
             gx, gy = cm.cell_to_world(r, c)
             fx, fy = seg.centroid
             goal = Pose2D(gx, gy, math.atan2(fy - gy, fx - gx))
-            cost = float(dist[r, c])
             score = cost + p.turn_weight * turn - p.gain_weight * min(gain, p.gain_cap)
             ranked.append(Candidate(seg, goal, cost, gain, turn, score))
         ranked.sort(key=lambda c: c.score)

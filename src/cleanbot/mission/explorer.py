@@ -13,8 +13,10 @@ The loop (the thesis's exploration steps, made to always finish):
 4. While driving, the current frontier is checked at every map update: once it has been
    seen from the way it is gone, and the robot re-plans to the next frontier at once.
    A selector with a ``reselect_period`` (explore_lite) re-ranks on that timer instead.
-5. On arrival the robot turns 360° when that can show something (a lidar with a blind
-   sector facing unknown space); a frontier still there after the visit, a goal the
+5. On arrival the robot looks around when that can show something: it turns on the spot
+   by its lidar's blind sector plus a short turn (a lidar that sees all around needs no
+   full turn; scans from new headings confirm cells seen once from the way, and a robot
+   standing still adds none). A frontier still there after the visit, a goal the
    navigator failed to reach (``max_attempts`` times) and a goal without progress are
    blacklisted, so nothing is retried forever.
 6. When no reachable frontier is left, the robot drives back to its start. A hard limit
@@ -55,6 +57,7 @@ __all__ = [
     "ExplorationResult",
     "Explorer",
     "look_around_gain",
+    "look_around_angle",
     "crop_to_known",
     "cliff_safe_speed",
     "explored_area",
@@ -82,7 +85,13 @@ class ExplorerParams:
         Failed navigations to (about) the same goal, or visits after which its frontier
         is still there, before the frontier is blacklisted.
     look_around_min_gain
-        The 360° turn on arrival happens when it could show this much unknown area (m²).
+        The look-around turn on arrival happens when it could show this much unknown
+        area (m²).
+    look_around_turn
+        How far that turn goes beyond the lidar's blind sector (rad; the whole turn is
+        capped at 360°, see :func:`look_around_angle`). A lidar that sees all around
+        shows nothing new in a full turn; a short one gives the map scans from new
+        headings at the goal, which a robot standing still does not.
     cliff_safe_speed
         Cap the forward speed so that the robot can stop between a cliff sensor seeing a
         drop-off and its front caster reaching it (see :func:`cliff_safe_speed`): on
@@ -108,6 +117,7 @@ class ExplorerParams:
     blacklist_radius: float = 0.3
     max_attempts: int = 2
     look_around_min_gain: float = 0.5
+    look_around_turn: float = 0.8
     initial_spin: bool = True
     cliff_safe_speed: bool = True
     initial_spin_speed: float = 0.8
@@ -126,6 +136,8 @@ class ExplorerParams:
             raise ConfigError("map_period and canvas_margin must be positive")
         if self.blacklist_radius < 0 or self.max_attempts < 1:
             raise ConfigError("blacklist_radius must be >= 0 and max_attempts >= 1")
+        if not (math.isfinite(self.look_around_turn) and self.look_around_turn >= 0.0):
+            raise ConfigError(f"look_around_turn must be >= 0, got {self.look_around_turn}")
 
 
 @dataclass(frozen=True)
@@ -237,6 +249,23 @@ def look_around_gain(grid: OccupancyGrid, pose: Pose2D, lidar, *, n_rays: int = 
         return 0.0
     rng = float(lidar.range_max) / grid.resolution
     return visible_unknown(state, (r0, c0), rng, n_rays) * grid.resolution**2
+
+
+def look_around_angle(lidar, turn: float) -> float:
+    """How far (rad) to turn on the spot to look around: the lidar's blind sector (the
+    part of the circle its beams do not cover) plus ``turn``, at most a full turn.
+
+    >>> from types import SimpleNamespace
+    >>> round(look_around_angle(SimpleNamespace(angle_min=0.0, angle_max=2 * math.pi), 0.8), 3)
+    0.8
+    >>> round(look_around_angle(SimpleNamespace(angle_min=-2.0, angle_max=2.0), 0.8), 3)
+    3.083
+    >>> round(look_around_angle(SimpleNamespace(angle_min=-1.0, angle_max=1.0), 3.0), 3)
+    6.283
+    """
+    span = float(lidar.angle_max) - float(lidar.angle_min)
+    blind = max(0.0, 2.0 * math.pi - span)
+    return min(2.0 * math.pi, blind + max(0.0, float(turn)))
 
 
 class Explorer:
@@ -473,11 +502,13 @@ class Explorer:
         if getattr(obs, "collided", False):
             self._manual_collisions += 1
 
-    def _spin(self, nav: Navigator) -> None:
-        """A 360° turn on the spot in three steps (the navigator's final-yaw control)."""
+    def _spin(self, nav: Navigator, angle: float = 2.0 * math.pi) -> None:
+        """A turn on the spot by ``angle`` (rad), in steps of at most 120° (the navigator's
+        final-yaw control)."""
         pose = nav.pose
-        for k in (1, 2, 3):
-            goal = Pose2D(pose.x, pose.y, wrap_angle(pose.theta + k * 2.0 * math.pi / 3.0))
+        steps = max(1, math.ceil(angle / (2.0 * math.pi / 3.0) - 1e-9))
+        for k in range(1, steps + 1):
+            goal = Pose2D(pose.x, pose.y, wrap_angle(pose.theta + k * angle / steps))
             res = nav.navigate_to(goal, check_yaw=True)
             if not res.succeeded:
                 return
@@ -519,7 +550,8 @@ class Explorer:
                 reason = "wall time limit"
                 break
             pose = nav.pose or self._pose
-            self._refresh(now)
+            if self._last_map_t < now:  # not already refreshed at this instant (arrival, seen)
+                self._refresh(now)
             sel = self._select(pose)
             self._unreachable = len(sel.unreachable)
             cand = sel.best
@@ -585,7 +617,7 @@ class Explorer:
             grid, nav.pose, self.robot.lidar, params=self.params.frontier
         ) >= self.params.look_around_min_gain:
             try:
-                self._spin(nav)
+                self._spin(nav, look_around_angle(self.robot.lidar, self.params.look_around_turn))
             except _Interrupt:
                 return
             grid = self._refresh(self._obs.time)
