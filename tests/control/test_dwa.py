@@ -225,3 +225,49 @@ def test_robot_params_keep_the_body_off_a_small_obstacle_beside_the_path():
         else:
             assert closest >= 0.165  # never touched
     assert np.array_equal(ends[1], ends[2])  # skipping the disc where it is sure changes nothing
+
+
+def test_a_robot_already_too_near_a_wall_never_creeps_into_it():
+    # 0.7 mm from a wall (inside its 4 mm margin), a path that leans into the wall: the
+    # relaxed radius may let arcs run along the wall, but not ratchet on to touching it
+    costs = empty()
+    costs[:20, :] = 254  # the wall's face at y = 1.0
+    p = DWAParams(body_radius=0.165, footprint_margin=0.004)
+    ctl = DWAController(p)
+    pose, cur = Pose2D(1.0, 1.0 + 0.1657, -0.1), Twist(0.1, 0.0)  # heading into it
+    path = np.column_stack([np.linspace(1.0, 3.5, 51), np.full(51, 1.15)])
+    gaps = []
+    for _ in range(40):
+        r = ctl.compute(pose, cur, path, costs, RES, (0.0, 0.0))
+        cur = r.twist
+        th = pose.theta + cur.w * 0.1
+        pose = Pose2D(pose.x + cur.v * 0.1 * math.cos(th), pose.y + cur.v * 0.1 *
+                      math.sin(th), th)
+        gaps.append(pose.y - 1.0 - 0.165)
+    assert min(gaps) > 0.0
+    assert pose.theta > -0.05  # it turns away instead
+
+
+def test_a_turn_on_the_spot_while_still_rolling_does_not_curve_into_a_wall():
+    # rolling north at 0.2 m/s, 3 mm beyond the margin from a wall on its right: a hard
+    # right turn while braking sweeps the body into the wall, braking straight does not
+    from cleanbot.control.dwa import _arc_free
+
+    costs = empty()
+    costs[:, 60:] = 254  # a wall face at x = 3.0
+    p = DWAParams(body_radius=0.165, footprint_margin=0.004, tracking=True)
+    ctl = DWAController(p)
+    pose = Pose2D(3.0 - 0.169 - 0.003, 2.0, math.pi / 2)
+    current = Twist(0.2, -0.8)
+    args = (costs, RES, 0.0, 0.0, 0.169, 0)
+    brake = 0.2**2 / (2 * p.acc_v) + 0.2 * p.control_dt
+    assert not _arc_free(costs, RES, 0.0, 0.0, pose.x, pose.y, pose.theta, 0.1, -0.75, brake,
+                         0.1, 253, False, 0.169, 0)
+    w = ctl._braking_turn(pose, current, -1.5, *args)
+    assert w > -0.2  # braking about straight instead
+    assert _arc_free(costs, RES, 0.0, 0.0, pose.x, pose.y, pose.theta, 0.1, 0.5 * w, brake,
+                     0.1, 253, False, 0.169, 0)
+    # with room to spare, or standing still, the turn is as asked
+    far = Pose2D(2.0, 2.0, math.pi / 2)
+    assert ctl._braking_turn(far, current, -1.5, *args) == -1.5
+    assert ctl._braking_turn(pose, Twist(0.0, 0.0), -1.5, *args) == -1.5

@@ -463,7 +463,14 @@ class DWAController:
             tw = self._track(pose, current, path, search)
             if tw is not None:
                 v, w, length = tw
-                if abs(v) < 1e-9 or _arc_free(
+                if abs(v) < 1e-9:
+                    # a turn on the spot: while the robot still rolls, that turn must not
+                    # curve its braking path into something
+                    w = self._braking_turn(pose, current, w, costs, float(resolution), ox,
+                                           oy, radius, sure_clear)
+                    arc = _arc_points(pose, v, w, p.sim_time, p.sim_dt)
+                    return ControlResult(Twist(v, w), True, arc, 1)
+                if _arc_free(
                         costs, float(resolution), ox, oy, pose.x, pose.y, pose.theta, v, w,
                         length, p.sim_dt, p.lethal_cost, p.unknown_is_lethal, radius,
                         sure_clear):
@@ -483,6 +490,8 @@ class DWAController:
                     w = self._clip_w(current, math.copysign(
                         min(p.max_w, max(0.2, 2.0 * abs(herr))), herr))
                     if abs(current.v) <= p.acc_v * p.control_dt + 1e-9:
+                        w = self._braking_turn(pose, current, w, costs, float(resolution),
+                                               ox, oy, radius, sure_clear)
                         return ControlResult(Twist(0.0, w), True,
                                              np.array([[pose.x, pose.y]]), 1)
                 elif _arc_free(costs, float(resolution), ox, oy, pose.x, pose.y, pose.theta,
@@ -492,11 +501,12 @@ class DWAController:
                     return ControlResult(Twist(v, 0.0), True, arc, 1)
         if radius > 0:
             # already nearer than that (pushed, or a new mark next to the body): arcs may
-            # not come nearer still, but may move away
+            # not come nearer still (a millimetre of slack for driving along the wall, but
+            # never to within a millimetre of touching), but may move away
             d0 = _lethal_distance(np.ascontiguousarray(costs), float(resolution), ox, oy,
                                   pose.x, pose.y, radius)
             if d0 < radius:
-                radius = max(0.0, d0 - 1e-3)
+                radius = max(d0 - 1e-3, min(d0, p.body_radius + 1e-3), 0.0)
         vs, ws = self.window(current)
         heading_err = math.atan2(cy - pose.y, cx - pose.x) - pose.theta
         heading_err = (heading_err + math.pi) % (2.0 * math.pi) - math.pi
@@ -522,6 +532,22 @@ class DWAController:
         arc = _arc_points(pose, vs[k], ws[k], p.sim_time, p.sim_dt)
         return ControlResult(Twist(float(vs[k]), float(ws[k])), True, arc, n_valid)
 
+
+    def _braking_turn(self, pose, current, w, costs, res, ox, oy, radius, sure_clear):
+        """``w`` if braking from ``current.v`` while turning at it stays free, else the
+        first of the current turn rate and no turn that does (``w`` if none)."""
+        p = self.params
+        v = current.v
+        if v <= 1e-3 or radius <= 0.0:
+            return w
+        brake = v * v / (2.0 * p.acc_v) + v * p.control_dt
+        for cand in (w, self._clip_w(current, current.w), self._clip_w(current, 0.0)):
+            # the braking path is about that of rolling on at half the speed
+            if _arc_free(costs, res, ox, oy, pose.x, pose.y, pose.theta, 0.5 * v,
+                         0.5 * cand, brake, p.sim_dt, p.lethal_cost, p.unknown_is_lethal,
+                         radius, sure_clear):
+                return cand
+        return w
 
     def _track(self, pose: Pose2D, current: Twist, path: np.ndarray,
                search: int | None) -> tuple[float, float, float] | None:
