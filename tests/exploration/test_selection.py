@@ -149,7 +149,7 @@ def pocket_candidates(sel):
     return [c for c in sel.ranked if c.frontier.xy[:, 1].mean() > 1.0]
 
 
-def test_a_small_pocket_is_not_worth_a_long_drive_but_is_taken_nearby():
+def test_a_small_pocket_waits_while_there_is_more_to_see_but_is_taken_nearby_or_last():
     g = corridor_with_pocket()
     strict = PathCostSelector(SelectionParams(trip_gain=0.05))
     for x, far in ((0.6, True), (5.6, False)):
@@ -164,7 +164,17 @@ def test_a_small_pocket_is_not_worth_a_long_drive_but_is_taken_nearby():
         # the open end, with much to see, is worth the drive from anywhere
         assert any(c.frontier.xy[:, 0].mean() > 11.5 for c in sel.ranked)
         assert not sel.unreachable
+        assert len(pocket_candidates(sel)) == 1  # never dropped
         if far:
-            assert pocket.path_cost > 5.0 and not pocket_candidates(sel)
+            assert pocket.path_cost > 5.0
+            assert sel.ranked[-1].frontier.xy[:, 1].mean() > 1.0  # ranks after the open end
+            assert sel.best.frontier.xy[:, 0].mean() > 11.5
         else:
-            assert pocket.path_cost < 1.5 and len(pocket_candidates(sel)) == 1
+            assert pocket.path_cost < 1.5
+    # with the open end closed, the pocket is what is left: it is taken, however far
+    g.data[2:12, 121] = 100
+    pose = Pose2D(0.6, 0.7, 0.0)
+    ctx, fp = context(g, pose)
+    found = detect_frontiers(g, (pose.x, pose.y), fp).frontiers
+    sel = strict.select(found, ctx)
+    assert sel.best is not None and sel.best.frontier.xy[:, 1].mean() > 1.0

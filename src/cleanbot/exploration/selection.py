@@ -19,7 +19,8 @@ and a centroid can fall inside a wall or in unknown space. Here instead:
   the trip back later.
 
 The score to minimise is ``path_cost + turn_weight * |turn| - gain_weight * gain``; a goal
-whose gain is small for the length of the drive to it is not taken (``trip_gain``).
+whose gain is small for the length of the drive to it waits until nothing better is left
+(``trip_gain``).
 """
 
 from __future__ import annotations
@@ -79,10 +80,11 @@ class SelectionParams:
     min_gain
         A goal that could show less unknown area than this (m²) is not worth a trip.
     trip_gain
-        ... nor one whose gain is below ``min_gain + trip_gain * path_cost`` (m² per m of
-        path): a pocket of a few cells at the far end of the home (the shadow of a chair
-        leg, a gap the lidar left in a wall) is not worth crossing the home for; it is
-        taken when the robot passes near it, and left when exploration is otherwise done.
+        A goal whose gain is below ``min_gain + trip_gain * path_cost`` (m² per m of
+        path) ranks after every other one: a pocket of a few cells at the far end of the
+        home (the shadow of a chair leg, a gap the lidar left in a wall) is not worth
+        crossing the home for while there is more to see elsewhere; it is taken when the
+        robot passes near it, or at the end.
     goal_samples, goal_spacing
         Up to this many goal cells per frontier piece, this far apart (m), are compared.
     view_share
@@ -410,7 +412,7 @@ class PathCostSelector(FrontierSelector):
         score_cells = dist + p.approach_weight * gdist * res
         rng_cells = (p.gain_range or ctx.lidar_range) / res
         stamp = np.zeros(state.size, np.int64)
-        ranked = []
+        ranked, deferred = [], []
         has_goal = np.zeros(len(frontiers), bool)
         stamp_tag = 0
         lab = label[reach]
@@ -436,8 +438,6 @@ class PathCostSelector(FrontierSelector):
             gain = float(gains[q])
             has_goal[k] = True
             cost = float(dist[r, c])
-            if gain < p.min_gain + p.trip_gain * cost:
-                continue  # too little to see for so long a drive
             hr, hc = path_heading(parent, dist, (r, c), dist.shape, p.heading_lookahead)
             hx, hy = cm.cell_to_world(hr, hc)
             turn = 0.0
@@ -448,8 +448,11 @@ class PathCostSelector(FrontierSelector):
             fx, fy = seg.centroid
             goal = Pose2D(gx, gy, math.atan2(fy - gy, fx - gx))
             score = cost + p.turn_weight * turn - p.gain_weight * min(gain, p.gain_cap)
-            ranked.append(Candidate(seg, goal, cost, gain, turn, score))
+            # too little to see for so long a drive: only once nothing better is left
+            worth = gain >= p.min_gain + p.trip_gain * cost
+            (ranked if worth else deferred).append(Candidate(seg, goal, cost, gain, turn, score))
         ranked.sort(key=lambda c: c.score)
+        ranked += sorted(deferred, key=lambda c: c.score)
         kept_ids = {k for k, _ in keep}
         unreachable = [f for k, f in enumerate(frontiers) if k in kept_ids and not has_goal[k]]
         blacklisted = [f for k, f in enumerate(frontiers) if k not in kept_ids]
