@@ -232,7 +232,7 @@ def cleaning_navigator(robot_io, grid, robot, *, keepout=(), pose_source=None,
     if pose_source is not None and align_walls:
         pose_source = WallAlignedPose(pose_source, grid, robot)
     if margin is None:
-        margin = 0.004 if pose_source is None else 0.012 if align_walls else 0.025
+        margin = 0.004 if pose_source is None else 0.016 if align_walls else 0.025
     res = grid.resolution
     nav = coverage_navigator(
         robot_io, grid, robot, keepout=keepout, pose_source=pose_source,
