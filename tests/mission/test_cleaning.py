@@ -90,3 +90,20 @@ def test_a_room_that_succeeds_is_not_driven_twice():
                           on_retry=retried.append)
     assert all(r.succeeded and "retry" not in r.reasons for r in results)
     assert not retried
+
+
+def test_a_second_try_with_nothing_reachable_left_is_a_room_done():
+    # what is still dirty lies only where the body cannot go (here: the wall itself)
+    from cleanbot.mission.cleaning import RoomResult, _clean_room
+
+    grid, _ = _two_rooms()
+    tracker = CoverageTracker(grid, ROBOT.cleaning_width)
+    nav = ScriptedNav(tracker, Pose2D(0.5, 1.0))
+    rest = np.zeros(grid.shape, bool)
+    rest[:, 0] = True
+    for leftover in (False, True):
+        res = RoomResult(name="west", coverage=0.0, succeeded=False)
+        _clean_room(nav, grid, ROBOT, res, rest, tracker.cleaned, (), None, None, None,
+                    leftover=leftover)
+        assert res.succeeded == leftover
+        assert (res.error is None) == leftover

@@ -162,7 +162,7 @@ def clean_rooms(nav, grid, robot, rooms: Sequence[tuple[str, np.ndarray]], *, cl
             continue
         again = RoomResult(name=res.name, coverage=0.0, succeeded=False)
         _clean_room(nav, grid, robot, again, masks[res.name], cleaned, keepout, on_plan,
-                    head, params, tracker, aim)
+                    head, params, tracker, aim, leftover=True)
         res.reasons += ["retry"] + again.reasons + ([again.error] if again.error else [])
         res.distance += again.distance
         res.coverage = again.coverage
@@ -175,10 +175,12 @@ def clean_rooms(nav, grid, robot, rooms: Sequence[tuple[str, np.ndarray]], *, cl
 
 
 def _clean_room(nav, grid, robot, res: RoomResult, mask, cleaned, keepout, on_plan, head,
-                params, tracker=None, aim: bool = True) -> None:
+                params, tracker=None, aim: bool = True, leftover: bool = False) -> None:
     """Plan ``mask`` minus what is ``cleaned`` (:func:`still_to_clean`), drive it, and
-    fill in ``res``."""
+    fill in ``res``. With ``leftover`` (a second try), a rest of which nothing is floor
+    the robot can reach is a room done, not a failure."""
     from cleanbot.coverage.planner import plan_coverage
+    from cleanbot.coverage.zone import CoverageError
     from cleanbot.mission.coverage_execution import execute_plan
 
     # the drop-offs and bumps the navigator marked while cleaning the rooms before count
@@ -188,6 +190,11 @@ def _clean_room(nav, grid, robot, res: RoomResult, mask, cleaned, keepout, on_pl
         start = nav.pose if nav.pose is not None else None
         todo = still_to_clean(mask, cleaned, robot.cleaning_width / grid.resolution)
         plan = plan_coverage(grid, todo, robot, start=start, keepout=keepout, params=params)
+    except CoverageError as e:
+        if leftover:
+            res.succeeded = True  # what is still dirty lies where the body cannot go
+        else:
+            res.error = str(e)
     except CleanbotError as e:
         res.error = str(e)
     else:
