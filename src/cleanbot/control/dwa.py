@@ -42,6 +42,7 @@ from numba import njit, prange
 from cleanbot.core.errors import ConfigError
 from cleanbot.core.geometry import Pose2D
 from cleanbot.core.types import Twist
+from cleanbot.maps.distance import nearest_square
 
 __all__ = ["DWAParams", "DWAController", "ControlResult", "rollout_scores", "footprint_clear",
            "push_clear"]
@@ -170,34 +171,8 @@ def _disc_hits_lethal(costs, res, ox, oy, x, y, radius):
 
 @njit(cache=True)
 def _nearest_lethal(costs, res, ox, oy, x, y, max_d):
-    """The nearest point of a lethal cell's square to (x, y) nearer than ``max_d`` m:
-    ``(squared distance in cells², its column, its row, found)``; ``((max_d / res)², 0,
-    0, False)`` if there is none."""
-    fc = (x - ox) / res
-    fr = (y - oy) / res
-    k = int(math.ceil(max_d / res)) + 1
-    c0 = int(math.floor(fc))
-    r0 = int(math.floor(fr))
-    h, w = costs.shape
-    best2 = (max_d / res) ** 2
-    bx = 0.0
-    by = 0.0
-    found = False
-    for r in range(max(0, r0 - k), min(h, r0 + k + 1)):
-        dy = max(r - fr, 0.0, fr - (r + 1))
-        if dy * dy >= best2:
-            continue
-        for c in range(max(0, c0 - k), min(w, c0 + k + 1)):
-            if costs[r, c] != 254:
-                continue
-            dx = max(c - fc, 0.0, fc - (c + 1))
-            d2 = dx * dx + dy * dy
-            if d2 < best2:
-                best2 = d2
-                bx = min(max(fc, c), c + 1.0)
-                by = min(max(fr, r), r + 1.0)
-                found = True
-    return best2, bx, by, found
+    """:func:`~cleanbot.maps.distance.nearest_square` of the lethal cells (254)."""
+    return nearest_square(costs, 254, res, ox, oy, x, y, max_d)
 
 
 @njit(cache=True)

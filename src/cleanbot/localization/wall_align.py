@@ -26,6 +26,7 @@ from numba import njit
 
 from cleanbot.core.errors import ConfigError
 from cleanbot.core.geometry import Pose2D
+from cleanbot.maps.distance import nearest_square
 
 __all__ = ["WallAlignParams", "WallAligner"]
 
@@ -47,38 +48,19 @@ class WallAlignParams:
 
 
 @njit(cache=True)
-def _signed_face_distance(occ, res, ox, oy, x, y, search):
-    """Signed distance (m) from (x, y) to the nearest face of an occupied cell (negative
-    inside one) and its gradient; ``found`` is False when no face lies within ``search``
-    cells."""
+def _signed_face_distance(occ, res, ox, oy, x, y, max_d):
+    """Signed distance (m) from (x, y) to the nearest face of an occupied cell of ``occ``
+    (1: occupied; negative inside one) and its gradient; ``found`` is False when no face
+    lies nearer than ``max_d`` m."""
     fc = (x - ox) / res
     fr = (y - oy) / res
     c0 = int(math.floor(fc))
     r0 = int(math.floor(fr))
     h, w = occ.shape
-    inside = 0 <= r0 < h and 0 <= c0 < w and occ[r0, c0]
-    best2 = 1e18
-    bx = 0.0
-    by = 0.0
-    br = 0
-    bc = 0
-    for r in range(max(0, r0 - search), min(h, r0 + search + 1)):
-        dy = max(r - fr, 0.0, fr - (r + 1))
-        if dy * dy >= best2:
-            continue
-        for c in range(max(0, c0 - search), min(w, c0 + search + 1)):
-            # outside: the nearest occupied square; inside: the nearest free one
-            if occ[r, c] == inside:
-                continue
-            dx = max(c - fc, 0.0, fc - (c + 1))
-            d2 = dx * dx + dy * dy
-            if d2 < best2:
-                best2 = d2
-                bx = min(max(fc, c), c + 1.0)
-                by = min(max(fr, r), r + 1.0)
-                br = r
-                bc = c
-    if best2 >= 1e17:
+    inside = 0 <= r0 < h and 0 <= c0 < w and occ[r0, c0] == 1
+    # outside: the nearest occupied square; inside: the nearest free one
+    best2, bx, by, found = nearest_square(occ, 0 if inside else 1, res, ox, oy, x, y, max_d)
+    if not found:
         return 0.0, 0.0, 0.0, False
     d = math.sqrt(best2)
     if d > 1e-9:
@@ -86,9 +68,9 @@ def _signed_face_distance(occ, res, ox, oy, x, y, search):
         gx = (fc - bx) / d
         gy = (fr - by) / d
     else:
-        # right on its face: the face's outward normal
-        ax = fc - (bc + 0.5)
-        ay = fr - (br + 0.5)
+        # right on a face of the point's own cell: its normal, away from the other side
+        ax = (c0 + 0.5) - fc
+        ay = (r0 + 0.5) - fr
         gx = math.copysign(1.0, ax) if abs(ax) >= abs(ay) else 0.0
         gy = 0.0 if abs(ax) >= abs(ay) else math.copysign(1.0, ay)
     if inside:
@@ -99,7 +81,6 @@ def _signed_face_distance(occ, res, ox, oy, x, y, search):
 @njit(cache=True)
 def _align(occ, res, ox, oy, px, py, inlier, prior, iterations):
     """Gauss–Newton for the translation of the points (px, py); returns (tx, ty, inliers)."""
-    search = int(math.ceil(inlier / res)) + 1
     tx = 0.0
     ty = 0.0
     used = 0
@@ -112,9 +93,9 @@ def _align(occ, res, ox, oy, px, py, inlier, prior, iterations):
         used = 0
         for i in range(px.shape[0]):
             e, gx, gy, ok = _signed_face_distance(occ, res, ox, oy, px[i] + tx, py[i] + ty,
-                                                  search)
-            if not ok or abs(e) > inlier:
-                continue
+                                                  inlier)
+            if not ok:
+                continue  # no face within ``inlier``: an outlier
             used += 1
             hxx += gx * gx
             hxy += gx * gy
@@ -138,7 +119,7 @@ class WallAligner:
 
     def __init__(self, grid, params: WallAlignParams | None = None) -> None:
         self.params = params or WallAlignParams()
-        self._occ = np.ascontiguousarray(grid.occupied_mask())
+        self._occ = np.ascontiguousarray(grid.occupied_mask(), dtype=np.uint8)
         self._res = float(grid.resolution)
         self._ox = float(grid.origin.x)
         self._oy = float(grid.origin.y)

@@ -8,10 +8,13 @@ clearance: likelihood fields, narrow-passage checks).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 from scipy import ndimage
 
-__all__ = ["squared_cell_distance", "distance_to_mask"]
+__all__ = ["squared_cell_distance", "distance_to_mask", "nearest_square"]
 
 
 def squared_cell_distance(sources: np.ndarray) -> np.ndarray:
@@ -44,3 +47,36 @@ def distance_to_mask(sources: np.ndarray, resolution: float = 1.0) -> np.ndarray
     if not sources.any():
         return np.full(sources.shape, np.inf)
     return ndimage.distance_transform_edt(~sources) * float(resolution)
+
+
+@njit(cache=True)
+def nearest_square(cells, value, res, ox, oy, x, y, max_d):
+    """The nearest point to (x, y) of the square of a cell of ``cells`` holding ``value``,
+    nearer than ``max_d`` m (a grid of ``res`` m cells whose corner is at (ox, oy)):
+    ``(squared distance in cells², its column, its row, found)`` in continuous cell
+    coordinates; ``((max_d / res)², 0, 0, False)`` if there is none."""
+    fc = (x - ox) / res
+    fr = (y - oy) / res
+    k = int(math.ceil(max_d / res)) + 1
+    c0 = int(math.floor(fc))
+    r0 = int(math.floor(fr))
+    h, w = cells.shape
+    best2 = (max_d / res) ** 2
+    bx = 0.0
+    by = 0.0
+    found = False
+    for r in range(max(0, r0 - k), min(h, r0 + k + 1)):
+        dy = max(r - fr, 0.0, fr - (r + 1))
+        if dy * dy >= best2:
+            continue
+        for c in range(max(0, c0 - k), min(w, c0 + k + 1)):
+            if cells[r, c] != value:
+                continue
+            dx = max(c - fc, 0.0, fc - (c + 1))
+            d2 = dx * dx + dy * dy
+            if d2 < best2:
+                best2 = d2
+                bx = min(max(fc, c), c + 1.0)
+                by = min(max(fr, r), r + 1.0)
+                found = True
+    return best2, bx, by, found
