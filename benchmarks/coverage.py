@@ -10,7 +10,9 @@ Planned (every room): coverage of A by the cleaning strip along the planned rout
 / LB, turning, planning time; the same for a plain grid sweep (parallel lanes over the
 plan region at 0°, row after row, no decomposition, no edge pass). Executed (the home
 rooms and the first ``--execute N`` other rooms): coverage of A from the robot's real
-path in the simulator, collisions. Prints one JSON line at the end.
+path in the simulator, collisions. Also the ceiling: the most of A that any
+collision-free route could clean (see :func:`coverage_ceiling`). Prints one JSON line at
+the end.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ from cleanbot.coverage.planner import grid_sweep, plan_coverage, plan_figures
 from cleanbot.coverage.tracker import CoverageTracker
 from cleanbot.io.images import read_grey_image
 from cleanbot.maps.costmap import global_costmap
-from cleanbot.maps.layers.keepout import KeepoutZone
+from cleanbot.maps.layers.keepout import KeepoutZone, rasterize_zones
 from cleanbot.mission.coverage_execution import coverage_navigator, execute_plan
 from cleanbot.robot.description import load_robot_model
 from cleanbot.sim.simulator import Simulator
@@ -52,11 +54,48 @@ def segmented_rooms(seg_png: Path, shape, resolution: float = 0.05,
     return rooms
 
 
+def coverage_ceiling(plan, free_map: np.ndarray, body_radius: float, cleaning_width: float,
+                     fine: int = 4, pad: int = 8) -> float:
+    """The most of ``A`` that any collision-free route could clean: the fraction of ``A``
+    within half the cleaning width of a point where the robot's centre keeps at least
+    its body radius from every blocked cell (no margin), in the connected free space the
+    plan works in (traced on a grid ``fine`` times finer, over the room's window and
+    ``pad`` cells round it). ``C`` is ``free`` eroded by the radius from cell centres, so
+    it takes in places where the body would overlap the edge of a blocked cell (by up to
+    3.5 cm along a diagonal wall); ``A`` counts what the strip would clean from there."""
+    from cleanbot.coverage.regions import clearance_field
+
+    reg = plan.regions
+    res = reg.resolution
+    win = reg.window
+    r0, c0 = max(0, win.r0 - pad), max(0, win.c0 - pad)
+    r1 = min(free_map.shape[0], win.r0 + win.h + pad)
+    c1 = min(free_map.shape[1], win.c0 + win.w + pad)
+    up = np.ones((fine, fine), bool)
+    feasible = clearance_field(np.kron(free_map[r0:r1, c0:c1], up), res / fine) >= body_radius
+    labels, _ = ndimage.label(feasible, structure=np.ones((3, 3), bool))
+    sl = (slice((win.r0 - r0) * fine, (win.r0 - r0 + win.h) * fine),
+          slice((win.c0 - c0) * fine, (win.c0 - c0 + win.w) * fine))
+    inside = labels[sl][np.kron(plan.reachable, up)]
+    inside = inside[inside > 0]
+    if inside.size == 0:
+        return 0.0
+    main = labels == np.bincount(inside).argmax()
+    dist = ndimage.distance_transform_edt(~main)[sl] * (res / fine)
+    # at each cell centre (the fine cell just up and right of it, half a fine cell off)
+    near = dist[fine // 2::fine, fine // 2::fine] <= 0.5 * cleaning_width + 0.75 * res / fine
+    return float(np.count_nonzero(near & reg.A)) / max(1, int(np.count_nonzero(reg.A)))
+
+
 def run_plan(grid, zone, robot, start, keep, cm) -> dict:
     p = plan_coverage(grid, zone, robot, start=start, keepout=keep, costmap=cm)
     b = grid_sweep(grid, zone, robot, start=start, keepout=keep, costmap=cm)
     f = plan_figures(p, grid, robot.cleaning_width)
     fb = plan_figures(b, grid, robot.cleaning_width)
+    free = grid.free_mask()
+    if keep:
+        free &= ~rasterize_zones(keep, grid)
+    f["ceiling"] = coverage_ceiling(p, free, robot.body_radius, robot.cleaning_width)
     return {"plan": p, "f": f, "fb": fb}
 
 
@@ -97,7 +136,8 @@ def main(argv: list[str] | None = None) -> int:
         zone = np.asarray(room.polygon, float)
         r = run_plan(grid, zone, robot, start, keep, cm)
         planned.append(r)
-        log(f"home/{room.name}: plan {r['f']['coverage']:.3f} ratio {r['f']['length_ratio']:.3f}"
+        log(f"home/{room.name}: plan {r['f']['coverage']:.3f} (ceiling {r['f']['ceiling']:.3f})"
+            f" ratio {r['f']['length_ratio']:.3f}"
             f" ({r['plan'].plan_s:.2f} s); sweep {r['fb']['coverage']:.3f} "
             f"{r['fb']['length_ratio']:.3f}")
         if not args.no_exec:
@@ -122,7 +162,8 @@ def main(argv: list[str] | None = None) -> int:
                     log(f"{name}/{i}: skipped ({err})")
                     continue
                 planned.append(r)
-                log(f"{name}/{i}: plan {r['f']['coverage']:.3f} ratio "
+                log(f"{name}/{i}: plan {r['f']['coverage']:.3f} (ceiling "
+                    f"{r['f']['ceiling']:.3f}) ratio "
                     f"{r['f']['length_ratio']:.3f} ({r['plan'].plan_s:.2f} s); sweep "
                     f"{r['fb']['coverage']:.3f} {r['fb']['length_ratio']:.3f}")
                 if not args.no_exec and n_exec < args.execute:
@@ -136,6 +177,8 @@ def main(argv: list[str] | None = None) -> int:
         "rooms": len(planned),
         "plan_coverage_min": round(float(cov.min()), 4),
         "plan_coverage_mean": round(float(cov.mean()), 4),
+        "ceiling_coverage_min": round(float(min(r["f"]["ceiling"] for r in planned)), 4),
+        "ceiling_coverage_mean": round(float(np.mean([r["f"]["ceiling"] for r in planned])), 4),
         "length_ratio": round(float(np.median([r["f"]["length_ratio"] for r in planned])), 3),
         "rotation_rad_mean": round(float(np.mean([r["f"]["rotation_rad"] for r in planned])), 2),
         "plan_s_max": round(float(max(r["plan"].plan_s for r in planned)), 3),

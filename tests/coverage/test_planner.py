@@ -190,3 +190,35 @@ def test_a_lone_leg_is_driven_round_but_a_dense_cluster_of_legs_is_swept_round_a
         plan = plan_coverage(grid, whole(grid), ROBOT)
         assert plan.n_cells == cells
         assert plan_figures(plan, grid, ROBOT.cleaning_width)["coverage"] >= 0.97
+
+
+def test_a_lane_cut_by_a_leg_hugs_its_outline_and_the_edge_pass_skips_it():
+    # a 0.1 m leg in the middle of a 4 m x 3 m room, lanes along x
+    x0, y0, x1, y1 = 1.95, 1.45, 2.05, 1.55
+    grid = room_grid(4.0, 3.0, [(x0, y0, x1, y1)])
+    params = CoverageParams(angles=(0.0,))
+    plan = plan_coverage(grid, whole(grid), ROBOT, params=params)
+
+    def gap(xy):  # distance from the leg's box
+        dx = np.maximum(np.maximum(x0 - xy[:, 0], xy[:, 0] - x1), 0.0)
+        dy = np.maximum(np.maximum(y0 - xy[:, 1], xy[:, 1] - y1), 0.0)
+        return np.hypot(dx, dy)
+
+    lanes = plan.lanes()
+    cut = [i for i, (kind, xy) in enumerate(plan.segments)
+           if kind == "link" and 0 < i < len(plan.segments) - 1
+           and plan.segments[i - 1][0] == "lane" and plan.segments[i + 1][0] == "lane"
+           and abs(plan.segments[i - 1][1][-1, 1] - plan.segments[i + 1][1][0, 1]) < 1e-9]
+    assert cut, "some lane is cut by the leg"
+    clearance = ROBOT.body_radius + params.clearance_margin
+    for i in cut:
+        hug = densify(plan.segments[i][1], 0.02)
+        d = gap(hug)
+        assert d.min() >= ROBOT.body_radius  # never into the leg
+        assert np.median(d) <= clearance + 0.03  # round it at its outline, not wide
+    # the band round the leg is cleaned by the detours: no edge pass goes round it
+    for kind, xy in plan.segments:
+        if kind == "edge":
+            assert gap(densify(xy, 0.02)).min() > clearance + 0.1
+    assert len(lanes) >= 2
+    assert plan_figures(plan, grid, ROBOT.cleaning_width)["coverage"] >= 0.98

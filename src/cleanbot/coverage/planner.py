@@ -367,6 +367,10 @@ def _valid_pieces(rg: RotatedGrid, frame: _Frame, i: int, u0: int, u1: int,
     d = np.diff(p)
     s = np.flatnonzero(d == 1)
     e = np.flatnonzero(d == -1) - 1
+    # a point on a cell of the plan region may lie half a cell nearer the obstacle than
+    # the cell's centre: where the lane is cut, its stretches end half a cell back
+    s = np.where(s > 0, s + 2, s)
+    e = np.where(e < n - 1, e - 2, e)
     long_ = (e - s) / 4.0 >= min_cells
     s, e = s[long_], e[long_]
     if len(s) == 0:
@@ -555,10 +559,12 @@ def plan_coverage(
     _, angle, cells = best
     here = np.array([start.x, start.y]) if start is not None else None
     transits = _Transits(cm, frame, params.astar)
-    segments = _route_cells(cells, here, transits)
+    loops = _boundary_loops(regions, reach, frame, robot, params)
+    contours = _Contours(loops, frame) if params.edge_pass else None
+    segments = _route_cells(cells, here, transits, contours)
     if params.edge_pass:
-        segments += _edge_segments(regions, reach, frame, transits, robot, params,
-                                   segments, here)
+        segments += _edge_segments(regions, frame, transits, robot, params, segments,
+                                   here, loops)
     if not segments:
         raise CoverageError("the zone's free space is too small to plan a route in")
     route = _join(segments)
@@ -635,7 +641,24 @@ def _start_heading(route: np.ndarray) -> float:
     return float(math.atan2(d[nz[0], 1], d[nz[0], 0])) if len(nz) else 0.0
 
 
-def _route_cells(cells, here, transits: _Transits) -> list[tuple[str, np.ndarray]]:
+def _detour(a, b, transits: _Transits, contours: _Contours | None) -> np.ndarray | None:
+    """Round whatever cuts a lane between its stretches ``a`` and ``b``: along the
+    obstacle's outline when there is one next to both (and it is not much longer than
+    a transit), else an A* transit."""
+    hug = contours.detour(a, b) if contours is not None else None
+    if hug is not None:
+        xy, length = hug
+        if length <= 2.0 * float(np.hypot(*(np.asarray(b) - np.asarray(a)))) + 0.5:
+            return xy
+        link = transits.link(a, b)
+        if link is None or path_length(link) >= length:
+            return xy
+        return link
+    return transits.link(a, b)
+
+
+def _route_cells(cells, here, transits: _Transits, contours: _Contours | None = None
+                 ) -> list[tuple[str, np.ndarray]]:
     """Order the cells, sweep each as a zig-zag and join them."""
     if not cells:
         return []
@@ -676,7 +699,7 @@ def _route_cells(cells, here, transits: _Transits) -> list[tuple[str, np.ndarray
                 segments.append(("link", link))
             for k in range(0, len(lane), 2):
                 if k > 0:
-                    detour = transits.link(lane[k - 1], lane[k])
+                    detour = _detour(lane[k - 1], lane[k], transits, contours)
                     if detour is None:
                         break
                     segments.append(("link", detour))
@@ -686,11 +709,11 @@ def _route_cells(cells, here, transits: _Transits) -> list[tuple[str, np.ndarray
     return segments
 
 
-def _edge_segments(regions, reach, frame: _Frame, transits: _Transits, robot, params,
-                   segments, here) -> list[tuple[str, np.ndarray]]:
+def _edge_segments(regions, frame: _Frame, transits: _Transits, robot, params,
+                   segments, here, loops) -> list[tuple[str, np.ndarray]]:
     """The edge pass: the stretches of the boundary of ``Cp`` along which the route so
     far leaves cells of ``A`` unclean and that are worth driving, in a short order."""
-    pieces = _edge_pieces(regions, reach, frame, robot, params, segments)
+    pieces = _edge_pieces(regions, frame, robot, params, segments, loops)
     if not pieces:
         return []
     if segments:
@@ -713,7 +736,86 @@ def _edge_segments(regions, reach, frame: _Frame, transits: _Transits, robot, pa
     return out
 
 
-def _edge_pieces(regions, reach, frame: _Frame, robot, params, segments) -> list[np.ndarray]:
+def _boundary_loops(regions, reach, frame: _Frame, robot, params
+                    ) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The boundary loops of ``Cp`` (walls and furniture outlines the robot's centre
+    follows at its clearance), each as ``(ring, ok)``: open ``(K, 2)`` window-cell points
+    at most half a cell apart and whether each lies next to a cell of the plan region."""
+    res = regions.resolution
+    # a hair inside the margin, so that the strip reaches the cells at exactly half its
+    # width from the boundary of C (the contour stays in the cells of Cp)
+    level = float(robot.body_radius) + params.clearance_margin - 0.02 * res
+    clear = np.where(reach, regions.clearance, 0.0)  # unreachable space has no edge
+    loops = []
+    for loop in edge_loops(clear, level, min_length=1.0, simplify=0.02):
+        ring = resample_loop(loop, 0.5)[:-1]
+        ok = np.zeros(len(ring), bool)
+        for dx in (-0.5, 0.5):
+            for dy in (-0.5, 0.5):
+                ok |= frame.valid(ring[:, 0] + dx, ring[:, 1] + dy)
+        if ok.mean() > 0.5:
+            loops.append((ring, ok))
+    return loops
+
+
+class _Contours:
+    """Detours that follow the boundary of ``Cp``: round an obstacle that cuts a lane,
+    the robot hugs the obstacle's outline on the shorter side (cleaning the band along
+    it, which the edge pass then need not drive again) instead of taking an A* path
+    that keeps away from it."""
+
+    def __init__(self, loops: list[tuple[np.ndarray, np.ndarray]], frame: _Frame,
+                 snap: float = 1.5) -> None:
+        from scipy.spatial import cKDTree
+
+        self.frame = frame
+        self.snap = snap  # cells: how far a lane end may lie from the outline
+        self.rings = [ring for ring, _ in loops]
+        self.arc = []  # cumulative length along each ring, closed (K + 1 values)
+        for ring in self.rings:
+            step = np.hypot(*np.diff(np.vstack([ring, ring[:1]]), axis=0).T)
+            self.arc.append(np.concatenate([[0.0], np.cumsum(step)]))
+        if self.rings:
+            pts = np.vstack(self.rings)
+            self.owner = np.concatenate([np.full(len(r), i) for i, r in enumerate(self.rings)])
+            self.index = np.concatenate([np.arange(len(r)) for r in self.rings])
+            self.tree = cKDTree(pts)
+        else:
+            self.tree = None
+
+    def _nearest(self, p_cells):
+        d, k = self.tree.query(p_cells)
+        if d > self.snap:
+            return None
+        return int(self.owner[k]), int(self.index[k])
+
+    def detour(self, a, b) -> tuple[np.ndarray, float] | None:
+        """The world path ``a`` → outline → ``b`` along the shorter way round the outline
+        both lie next to, and its length (m); ``None`` when they are not next to one
+        outline."""
+        if self.tree is None:
+            return None
+        (ax,), (ay,) = self.frame.to_cells([a])
+        (bx,), (by,) = self.frame.to_cells([b])
+        na, nb = self._nearest((ax, ay)), self._nearest((bx, by))
+        if na is None or nb is None or na[0] != nb[0]:
+            return None
+        loop, i, j = na[0], na[1], nb[1]
+        ring, arc = self.rings[loop], self.arc[loop]
+        n = len(ring)
+        total = arc[-1]
+        fwd = (arc[j] - arc[i]) % total if total > 0 else 0.0
+        if fwd <= total - fwd:
+            idx = (i + np.arange((j - i) % n + 1)) % n
+        else:
+            idx = (i - np.arange((i - j) % n + 1)) % n
+        pts = ring[idx]
+        xy = np.vstack([a, self.frame.to_world(pts[:, 0], pts[:, 1]), b])
+        return xy, path_length(xy)
+
+
+def _edge_pieces(regions, frame: _Frame, robot, params, segments,
+                 loops: list[tuple[np.ndarray, np.ndarray]]) -> list[np.ndarray]:
     """Stretches (world ``(K, 2)``) of the boundary loops of ``Cp`` along which the strip
     cleans cells of ``A`` that ``segments`` leave: runs of loop points with at least
     ``edge_min_cells`` such cells within the strip's reach (gaps up to ``edge_gap`` m
@@ -728,19 +830,6 @@ def _edge_pieces(regions, reach, frame: _Frame, robot, params, segments) -> list
     missed = regions.A & ~done
     if not missed.any():
         return []
-    # a hair inside the margin, so that the strip reaches the cells at exactly half its
-    # width from the boundary of C (the contour stays in the cells of Cp)
-    level = float(robot.body_radius) + params.clearance_margin - 0.02 * res
-    clear = np.where(reach, regions.clearance, 0.0)  # unreachable space has no edge
-    loops = []
-    for loop in edge_loops(clear, level, min_length=1.0, simplify=0.02):
-        ring = resample_loop(loop, 0.5)[:-1]
-        ok = np.zeros(len(ring), bool)
-        for dx in (-0.5, 0.5):
-            for dy in (-0.5, 0.5):
-                ok |= frame.valid(ring[:, 0] + dx, ring[:, 1] + dy)
-        if ok.mean() > 0.5:
-            loops.append((ring, ok))
     # only what an edge pass can clean at all counts (not the corners no strip reaches)
     reachable = np.zeros_like(done)
     for ring, _ in loops:
