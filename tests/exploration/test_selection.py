@@ -19,6 +19,7 @@ from cleanbot.exploration import (
 from cleanbot.exploration.selection import (
     SelectionParams,
     goal_regions,
+    pairwise_costs,
     visible_unknown,
     wavefront,
 )
@@ -178,3 +179,35 @@ def test_a_small_pocket_waits_while_there_is_more_to_see_but_is_taken_nearby_or_
     found = detect_frontiers(g, (pose.x, pose.y), fp).frontiers
     sel = strict.select(found, ctx)
     assert sel.best is not None and sel.best.frontier.xy[:, 1].mean() > 1.0
+
+
+@settings(max_examples=20, derandomize=True, deadline=None)
+@given(st.integers(0, 2**32 - 1))
+def test_pairwise_costs_are_the_wavefront_costs(seed):
+    rng = np.random.default_rng(seed)
+    cost = rng.choice(np.array([0, 0, 0, 40, 120, 254], np.uint8), size=(9, 11))
+    cells = [(int(r), int(c)) for r, c in zip(rng.integers(0, 9, 4), rng.integers(0, 11, 4),
+                                               strict=True)]
+    w = cell_weights(AStarParams(cost_weight=2.0))
+    got = pairwise_costs(cost, cells, w, 0.05)
+    for i, a in enumerate(cells):
+        dist, _ = wavefront(cost, a, w, 0.05)
+        for j, b in enumerate(cells):
+            assert got[i, j] == dist[b] or (math.isinf(got[i, j]) and math.isinf(dist[b]))
+
+
+def test_the_tour_sends_the_robot_to_the_far_side_first_when_the_run_ends_near():
+    # west of the middle of the hall, facing north: the west frontier is nearer
+    g = hall()
+    pose = Pose2D(1.6, 0.7, math.pi / 2)
+    ctx, fp = context(g, pose)
+    found = detect_frontiers(g, (pose.x, pose.y), fp).frontiers
+    greedy = PathCostSelector(SelectionParams(tour_candidates=0)).select(found, ctx)
+    assert greedy.best.goal.x < 2.0
+    # the tour alone (ending at its last goal) agrees: one crossing either way
+    assert PathCostSelector().select(found, ctx).best.goal.x < 2.0
+    # but when the run ends at the west end, going east first saves a crossing back
+    from dataclasses import replace
+
+    home = replace(ctx, home=Pose2D(0.5, 0.7))
+    assert PathCostSelector().select(found, home).best.goal.x > 2.0

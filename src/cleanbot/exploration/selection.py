@@ -21,6 +21,13 @@ and a centroid can fall inside a wall or in unknown space. Here instead:
 The score to minimise is ``path_cost + turn_weight * |turn| - gain_weight * gain``; a goal
 whose gain is small for the length of the drive to it waits until nothing better is left
 (``trip_gain``).
+
+The greedy score looks one goal ahead. The best few candidates are then compared by the
+**tour** each one opens (the frontier-TSP idea of Kulich et al. 2011): its score plus
+the length of a nearest-neighbour tour from it through the other candidates and back to
+the start (where the run ends), with path costs from one wavefront per candidate that
+stops once it has reached the others. Going first to the wing across the home, and
+finishing the rooms near the start on the way back, saves a crossing.
 """
 
 from __future__ import annotations
@@ -45,6 +52,7 @@ __all__ = [
     "FrontierSelector",
     "PathCostSelector",
     "wavefront",
+    "pairwise_costs",
     "goal_regions",
     "visible_unknown",
     "path_heading",
@@ -90,6 +98,11 @@ class SelectionParams:
     view_share
         Of those, the cheapest whose expected gain is at least this share of the best
         one's is the goal (a cell beside a box sees less of the shadow behind it).
+    tour_candidates
+        This many of the best-scored candidates are compared by the tour they open (0 or
+        1: the greedy score alone).
+    tour_weight
+        Weight of the rest of the tour (m per m of path) against the first goal's score.
     segment_length
         Frontiers longer than 1.5 times this are split into pieces of about this length
         (m), each with its own goal.
@@ -109,14 +122,18 @@ class SelectionParams:
     goal_samples: int = 8
     goal_spacing: float = 0.25
     view_share: float = 0.5
+    tour_candidates: int = 6
+    tour_weight: float = 1.0
 
     def __post_init__(self) -> None:
         for name in ("goal_radius", "approach_weight", "gain_weight", "gain_cap",
                      "turn_weight", "heading_lookahead", "min_gain", "trip_gain",
-                     "segment_length"):
+                     "segment_length", "tour_weight"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0.0):
                 raise ConfigError(f"{name} must be a finite number >= 0, got {v}")
+        if self.tour_candidates < 0:
+            raise ConfigError(f"tour_candidates must be >= 0, got {self.tour_candidates}")
         if self.goal_samples < 1 or not 0.0 <= self.view_share <= 1.0:
             raise ConfigError("goal_samples must be >= 1 and view_share in [0, 1]")
         if self.gain_rays < 8:
@@ -132,8 +149,9 @@ class SelectionContext:
     ``grid`` is the map (an :class:`~cleanbot.maps.grid.OccupancyGrid`), ``costmap`` the
     navigator's global :class:`~cleanbot.maps.costmap.Costmap2D` (same cells as ``grid``),
     ``pose`` the robot in the map frame, ``weights`` the planner's 256-entry cell-weight
-    table (``inf`` = not traversable), ``lidar_range`` in metres and ``blacklisted`` a
-    predicate on a frontier."""
+    table (``inf`` = not traversable), ``lidar_range`` in metres, ``blacklisted`` a
+    predicate on a frontier and ``home`` where the run ends (``None``: the tour ends at
+    its last goal)."""
 
     grid: object
     costmap: object
@@ -142,6 +160,7 @@ class SelectionContext:
     lidar_range: float
     frontier_params: FrontierParams
     blacklisted: Callable[[Frontier], bool] = lambda f: False
+    home: Pose2D | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -223,6 +242,99 @@ def _dijkstra(cost, lut, start, dist, parent):
                 dist[j] = nd
                 parent[j] = i
                 heapq.heappush(heap, (nd, j))
+
+
+@njit(cache=True)
+def _dijkstra_to(cost, lut, start, targets):
+    """Path costs (cells) from ``start`` to each flat index of ``targets`` (``inf`` when
+    unreachable), the search stopping once every target is settled."""
+    h, w = cost.shape
+    flat = cost.ravel()
+    dist = np.full(h * w, np.inf)
+    want = np.zeros(h * w, np.bool_)
+    left = 0
+    for t in targets:
+        if not want[t]:
+            want[t] = True
+            left += 1
+    dist[start] = 0.0
+    heap = [(0.0, start)]
+    dr8 = np.array([1, -1, 0, 0, 1, 1, -1, -1])
+    dc8 = np.array([0, 0, 1, -1, 1, -1, 1, -1])
+    while len(heap) > 0 and left > 0:
+        d, i = heapq.heappop(heap)
+        if d > dist[i]:
+            continue
+        if want[i]:
+            want[i] = False
+            left -= 1
+        r = i // w
+        c = i - r * w
+        wi = lut[flat[i]]
+        for k in range(8):
+            rr = r + dr8[k]
+            cc = c + dc8[k]
+            if rr < 0 or rr >= h or cc < 0 or cc >= w:
+                continue
+            j = rr * w + cc
+            wj = lut[flat[j]]
+            if wj == np.inf:
+                continue
+            step = 1.0
+            if k >= 4:
+                if lut[flat[r * w + cc]] == np.inf and lut[flat[rr * w + c]] == np.inf:
+                    continue
+                step = 1.4142135623730951
+            nd = d + 0.5 * step * (wi + wj)
+            if nd < dist[j]:
+                dist[j] = nd
+                heapq.heappush(heap, (nd, j))
+    out = np.empty(targets.shape[0])
+    for k in range(targets.shape[0]):
+        out[k] = dist[targets[k]]
+    return out
+
+
+def pairwise_costs(cost: np.ndarray, cells: Sequence[tuple[int, int]], weights: np.ndarray,
+                   resolution: float = 1.0) -> np.ndarray:
+    """Path costs between every pair of ``cells`` under the A* cost model (``inf`` where
+    one cannot reach the other), one early-stopping wavefront per cell.
+
+    >>> cost = np.zeros((3, 3), np.uint8); cost[1, :2] = 254
+    >>> w = np.ones(256); w[253:] = np.inf
+    >>> pairwise_costs(cost, [(0, 0), (2, 0)], w).round(3).tolist()
+    [[0.0, 4.828], [4.828, 0.0]]
+    """
+    cost = np.ascontiguousarray(cost, dtype=np.uint8)
+    lut = np.asarray(weights, np.float64)
+    w = cost.shape[1]
+    flat = np.array([int(r) * w + int(c) for r, c in cells], np.int64)
+    n = len(flat)
+    out = np.full((n, n), np.inf)
+    for i in range(n):
+        if np.isfinite(lut[cost.flat[flat[i]]]):
+            out[i] = _dijkstra_to(cost, lut, flat[i], flat)
+    return out * float(resolution)
+
+
+def _tour_order(first: int, costs: np.ndarray, home: int | None) -> float:
+    """Length of the nearest-neighbour tour from node ``first`` through every other node
+    of ``costs`` except ``home``, ending at ``home`` when given (unreachable legs count
+    as the largest finite cost, twice)."""
+    n = costs.shape[0]
+    finite = costs[np.isfinite(costs)]
+    worst = 2.0 * (float(finite.max()) if finite.size else 0.0)
+    c = np.where(np.isfinite(costs), costs, worst)
+    left = [k for k in range(n) if k != first and k != home]
+    cur, total = first, 0.0
+    while left:
+        k = min(left, key=lambda j: c[cur, j])
+        total += c[cur, k]
+        left.remove(k)
+        cur = k
+    if home is not None:
+        total += c[cur, home]
+    return total
 
 
 def wavefront(cost: np.ndarray, start_rc: tuple[int, int], weights: np.ndarray,
@@ -452,11 +564,34 @@ class PathCostSelector(FrontierSelector):
             worth = gain >= p.min_gain + p.trip_gain * cost
             (ranked if worth else deferred).append(Candidate(seg, goal, cost, gain, turn, score))
         ranked.sort(key=lambda c: c.score)
+        ranked = self._by_tour(ranked, ctx)
         ranked += sorted(deferred, key=lambda c: c.score)
         kept_ids = {k for k, _ in keep}
         unreachable = [f for k, f in enumerate(frontiers) if k in kept_ids and not has_goal[k]]
         blacklisted = [f for k, f in enumerate(frontiers) if k not in kept_ids]
         return Selection(ranked, unreachable, blacklisted)
+
+
+    def _by_tour(self, ranked: list[Candidate], ctx: SelectionContext) -> list[Candidate]:
+        """``ranked`` with the best of its first ``tour_candidates`` by the tour each one
+        opens (score plus ``tour_weight`` times the rest of the tour) moved to the front."""
+        p = self.params
+        k = min(p.tour_candidates, len(ranked))
+        if k < 2:
+            return ranked
+        cm = ctx.costmap
+        cells = [cm.world_to_cell(c.goal.x, c.goal.y) for c in ranked[:k]]
+        home = None
+        if ctx.home is not None:
+            hr, hc = cm.world_to_cell(ctx.home.x, ctx.home.y)
+            if cm.in_bounds(hr, hc):
+                cells.append(_free_start(cm.data, (hr, hc), ctx.weights))
+                home = k
+        costs = pairwise_costs(cm.data, cells, ctx.weights, cm.resolution)
+        tours = [ranked[i].score + p.tour_weight * _tour_order(i, costs, home)
+                 for i in range(k)]
+        best = int(np.argmin(tours))
+        return [ranked[best]] + ranked[:best] + ranked[best + 1:]
 
 
 def _spread(order: np.ndarray, rr: np.ndarray, cc: np.ndarray, k: int, spacing: float

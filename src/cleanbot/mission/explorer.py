@@ -311,6 +311,7 @@ class Explorer:
         self._unreachable = 0
         self._obs = None
         self._pose = None
+        self._home = None  # where the run started (and ends)
         self._state_cache = None
         self._interrupt_ok = True
         self._manual_collisions = 0
@@ -458,6 +459,7 @@ class Explorer:
             weights=cell_weights(self.nav.params.astar),
             lidar_range=float(self.robot.lidar.range_max),
             frontier_params=self.params.frontier, blacklisted=self._is_blacklisted,
+            home=self._home if self.params.return_home else None,
         )
 
     def _select(self, pose: Pose2D):
@@ -520,7 +522,7 @@ class Explorer:
         if p.wall_time_limit is not None:
             self._wall_deadline = wall0 + p.wall_time_limit
         self._settle()
-        start = self._pose
+        start = self._home = self._pose
         self._deadline = self._obs.time + p.time_limit
         grid = self.current_map()
         navp = p.navigator
