@@ -271,3 +271,28 @@ def test_a_turn_on_the_spot_while_still_rolling_does_not_curve_into_a_wall():
     far = Pose2D(2.0, 2.0, math.pi / 2)
     assert ctl._braking_turn(far, current, -1.5, *args) == -1.5
     assert ctl._braking_turn(pose, Twist(0.0, 0.0), -1.5, *args) == -1.5
+
+
+def test_a_robot_believed_inside_its_margin_gets_out_before_driving_on():
+    # the estimate jumped: the robot believes its body 3 mm into a wall it runs along; the
+    # path goes on along the wall. Rolling on parallel to it (what the slack alone allows)
+    # is refused: every rolling arc must end farther from the wall than it starts
+    costs = empty()
+    costs[:20, :] = 254  # the wall's face at y = 1.0
+    p = DWAParams(body_radius=0.165, footprint_margin=0.016)
+    ctl = DWAController(p)
+    y0 = 1.0 + 0.162
+    pose, cur = Pose2D(1.0, y0, 0.0), Twist(0.3, 0.0)
+    path = np.column_stack([np.linspace(1.0, 3.5, 51), np.full(51, y0)])
+    # driven on, it never comes nearer and works its way out
+    gaps = []
+    for _ in range(60):
+        r = ctl.compute(pose, cur, path, costs, RES, (0.0, 0.0))
+        cur = r.twist
+        th = pose.theta + cur.w * 0.1
+        pose = Pose2D(pose.x + cur.v * 0.1 * math.cos(th), pose.y + cur.v * 0.1 *
+                      math.sin(th), th)
+        gaps.append(pose.y - 1.0)
+    assert min(gaps) >= 0.162 - 1e-3
+    assert gaps[-1] >= 0.162 + 0.005  # working its way out
+    assert pose.x > 1.5  # while still going on along the path

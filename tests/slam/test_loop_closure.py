@@ -43,3 +43,21 @@ def test_candidates_respect_the_limit_and_the_radius():
     assert lc.candidates(19, poses, travel) == []
     lc2 = LoopCloser(LoopClosureParams())
     assert lc2.candidates(0, np.zeros((1, 3)), np.zeros(1)) == []
+
+
+def test_lidar_preset_tries_the_submaps_past_the_two_nearest():
+    # with a 3.5 m lidar the two nearest submaps are often behind a wall; the preset for
+    # the robot's lidar also tries the third and fourth nearest
+    from cleanbot.robot.description import load_robot_model
+    from cleanbot.slam.mapper import MapperParams
+
+    loop = MapperParams.for_lidar(load_robot_model().lidar).loop
+    assert loop.max_candidates == 4
+    lc, poses, travel = _closer(30, 4, search_radius=8.0, min_chain_distance=5.0,
+                                max_candidates=loop.max_candidates)
+    # the last node sits next to node 10: submaps 2 (0.54 m), 3 (1.88 m), 1 (3.24 m) and
+    # 4 (5.82 m) are tried, submap 0 (7.22 m) is the fifth; 5 lies beyond the radius and
+    # 6 is too recent along the path
+    poses[29, :2] = [10.2, 0.5]
+    got = [sm.id for sm in lc.candidates(29, poses, travel)]
+    assert got == [2, 3, 1, 4]

@@ -474,13 +474,19 @@ class DWAController:
                                radius, sure_clear):
                     arc = _arc_points(pose, v, 0.0, p.sim_time, p.sim_dt)
                     return ControlResult(Twist(v, 0.0), True, arc, 1)
+        too_near = None
         if radius > 0:
             # already nearer than that (pushed, or a new mark next to the body): arcs may
             # not come nearer still (a millimetre of slack for driving along the wall, but
-            # never to within a millimetre of touching), but may move away
+            # never to within a millimetre of touching), but may move away. Where the
+            # body seems to touch already (the pose estimate jumped), an arc that rolls
+            # must end farther off than the robot is now: getting out comes first, for
+            # the estimate is then wrong by more than any margin
             d0 = _lethal_distance(np.ascontiguousarray(costs), float(resolution), ox, oy,
                                   pose.x, pose.y, radius)
             if d0 < radius:
+                if d0 < p.body_radius + 2e-3:
+                    too_near = d0
                 radius = max(d0 - 1e-3, min(d0, p.body_radius + 1e-3), 0.0)
         vs, ws = self.window(current)
         heading_err = math.atan2(cy - pose.y, cx - pose.x) - pose.theta
@@ -500,6 +506,9 @@ class DWAController:
             p.max_v, radius, int(sure_clear),
         )
         valid = np.isfinite(scores)
+        if too_near is not None:
+            valid &= self._moving_away(vs, ends, valid, too_near, costs, float(resolution),
+                                       ox, oy)
         n_valid = int(valid.sum())
         if n_valid == 0:
             return ControlResult(Twist(0.0, 0.0), False, np.empty((0, 2)), 0)
@@ -507,6 +516,18 @@ class DWAController:
         arc = _arc_points(pose, vs[k], ws[k], p.sim_time, p.sim_dt)
         return ControlResult(Twist(float(vs[k]), float(ws[k])), True, arc, n_valid)
 
+    def _moving_away(self, vs, ends, valid, d0, costs, res, ox, oy) -> np.ndarray:
+        """Which arcs may be driven while the robot is ``d0`` m from the nearest lethal
+        cell, about touching it: turning on the spot, or rolling to an end pose farther
+        from it than ``d0``."""
+        keep = valid & (np.abs(vs) <= 1e-3)
+        costs = np.ascontiguousarray(costs)
+        reach = self.params.body_radius + 0.5
+        for k in np.flatnonzero(valid & ~keep):
+            d = _lethal_distance(costs, res, ox, oy, float(ends[k, 0]), float(ends[k, 1]),
+                                 reach)
+            keep[k] = d > d0 + 1e-3
+        return keep
 
     def _braking_turn(self, pose, current, w, costs, res, ox, oy, radius, sure_clear):
         """``w`` if braking from ``current.v`` while turning at it stays free, else the

@@ -79,6 +79,9 @@ class CoverageParams:
     edge_approach : m of driving counted for reaching a stretch when judging it.
     edge_min_cells : a boundary point belongs to a stretch when its strip would clean at
         least this many cells the lanes missed.
+    detour_offset : m a lane's detour round an obstacle that cuts it keeps from the
+        obstacle beyond the clearance of the rest of the plan (0: it follows the same
+        outline as the edge pass, and cleans the band along it on the way).
     min_narrow_area : m²; smaller left-over pieces (room corners) are not reported.
     astar : parameters of the transits' A* search.
     """
@@ -95,13 +98,14 @@ class CoverageParams:
     edge_gap: float = 1.0
     edge_approach: float = 0.3
     edge_min_cells: int = 1
+    detour_offset: float = 0.0
     min_narrow_area: float = 0.02
     astar: AStarParams = field(default_factory=AStarParams)
 
     def __post_init__(self) -> None:
         for name in ("overlap", "edge_overlap", "clearance_margin", "turn_cost",
                      "small_obstacle_area", "small_hole_area", "edge_min_gain",
-                     "edge_gap", "edge_approach", "min_narrow_area"):
+                     "edge_gap", "edge_approach", "detour_offset", "min_narrow_area"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0.0):
                 raise ConfigError(f"coverage {name} must be a finite number >= 0, got {v}")
@@ -560,7 +564,11 @@ def plan_coverage(
     here = np.array([start.x, start.y]) if start is not None else None
     transits = _Transits(cm, frame, params.astar)
     loops = _boundary_loops(regions, reach, frame, robot, params)
-    contours = _Contours(loops, frame) if params.edge_pass else None
+    contours = None
+    if params.edge_pass:
+        hug = loops if params.detour_offset <= 0 else _boundary_loops(
+            regions, reach, frame, robot, params, params.detour_offset)
+        contours = _Contours(hug, frame, snap=1.5 + params.detour_offset / res)
     segments = _route_cells(cells, here, transits, contours)
     if params.edge_pass:
         segments += _edge_segments(regions, frame, transits, robot, params, segments,
@@ -736,15 +744,16 @@ def _edge_segments(regions, frame: _Frame, transits: _Transits, robot, params,
     return out
 
 
-def _boundary_loops(regions, reach, frame: _Frame, robot, params
+def _boundary_loops(regions, reach, frame: _Frame, robot, params, offset: float = 0.0
                     ) -> list[tuple[np.ndarray, np.ndarray]]:
     """The boundary loops of ``Cp`` (walls and furniture outlines the robot's centre
-    follows at its clearance), each as ``(ring, ok)``: open ``(K, 2)`` window-cell points
-    at most half a cell apart and whether each lies next to a cell of the plan region."""
+    follows at its clearance, plus ``offset`` m), each as ``(ring, ok)``: open ``(K, 2)``
+    window-cell points at most half a cell apart and whether each lies next to a cell of
+    the plan region."""
     res = regions.resolution
     # a hair inside the margin, so that the strip reaches the cells at exactly half its
     # width from the boundary of C (the contour stays in the cells of Cp)
-    level = float(robot.body_radius) + params.clearance_margin - 0.02 * res
+    level = float(robot.body_radius) + params.clearance_margin + offset - 0.02 * res
     clear = np.where(reach, regions.clearance, 0.0)  # unreachable space has no edge
     loops = []
     for loop in edge_loops(clear, level, min_length=1.0, simplify=0.02):

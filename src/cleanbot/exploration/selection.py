@@ -103,6 +103,8 @@ class SelectionParams:
         1: the greedy score alone).
     tour_weight
         Weight of the rest of the tour (m per m of path) against the first goal's score.
+    tour_home
+        The tour ends back at the start (where the run ends) rather than at its last goal.
     segment_length
         Frontiers longer than 1.5 times this are split into pieces of about this length
         (m), each with its own goal.
@@ -124,6 +126,7 @@ class SelectionParams:
     view_share: float = 0.5
     tour_candidates: int = 6
     tour_weight: float = 1.0
+    tour_home: bool = True
 
     def __post_init__(self) -> None:
         for name in ("goal_radius", "approach_weight", "gain_weight", "gain_cap",
@@ -582,7 +585,7 @@ class PathCostSelector(FrontierSelector):
         cm = ctx.costmap
         cells = [cm.world_to_cell(c.goal.x, c.goal.y) for c in ranked[:k]]
         home = None
-        if ctx.home is not None:
+        if ctx.home is not None and p.tour_home:
             hr, hc = cm.world_to_cell(ctx.home.x, ctx.home.y)
             if cm.in_bounds(hr, hc):
                 cells.append(_free_start(cm.data, (hr, hc), ctx.weights))

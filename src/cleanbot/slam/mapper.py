@@ -179,7 +179,12 @@ class MapperParams:
         marked behind the surface by three times the range noise, and a hit worth as much
         as a pass-through (a cell is occupied once at least as many beams end in it as
         cross it: a person walking by, or a surface on a cell border, does not thicken the
-        walls). ``overrides`` replace any field.
+        walls), and four loop-closure candidates per search instead of two (with a 3.5 m
+        range the submaps nearest by straight-line distance often lie behind a wall and
+        fail to match, and with only two tries the submaps that saw the same room are
+        never tried: a heading error the front end picked up early, e.g. from a pet
+        moving next to the robot, then turns the whole map). ``overrides`` replace any
+        field.
 
         >>> from cleanbot.robot.description import load_robot_model
         >>> p = MapperParams.for_lidar(load_robot_model().lidar)
@@ -198,7 +203,8 @@ class MapperParams:
             odom_sigma_translation=0.03,
             odom_floor_translation=0.005,
             sensor_offset=spec.pose,
-            loop=LoopClosureParams(sigma=0.02, resolution=0.025, accept_distance=0.05),
+            loop=LoopClosureParams(sigma=0.02, resolution=0.025, accept_distance=0.05,
+                                   max_candidates=4),
         )
         values.update(overrides)
         values.setdefault("occupancy", OccupancyParams(
