@@ -204,10 +204,13 @@ def test_the_tour_sends_the_robot_to_the_far_side_first_when_the_run_ends_near()
     found = detect_frontiers(g, (pose.x, pose.y), fp).frontiers
     greedy = PathCostSelector(SelectionParams(tour_candidates=0)).select(found, ctx)
     assert greedy.best.goal.x < 2.0
+    tour = PathCostSelector(SelectionParams(tour_candidates=6))
     # the tour alone (ending at its last goal) agrees: one crossing either way
-    assert PathCostSelector().select(found, ctx).best.goal.x < 2.0
+    assert tour.select(found, ctx).best.goal.x < 2.0
     # but when the run ends at the west end, going east first saves a crossing back
     from dataclasses import replace
 
     home = replace(ctx, home=Pose2D(0.5, 0.7))
-    assert PathCostSelector().select(found, home).best.goal.x > 2.0
+    assert tour.select(found, home).best.goal.x > 2.0
+    nohome = PathCostSelector(SelectionParams(tour_candidates=6, tour_home=False))
+    assert nohome.select(found, home).best.goal.x < 2.0

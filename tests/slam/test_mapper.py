@@ -112,3 +112,31 @@ def test_params_validation():
         MapperParams(resolution=0.0)
     with pytest.raises(ConfigError):
         MapperParams(local_map_nodes=0)
+
+
+def test_points_where_recent_nodes_saw_floor_are_left_out():
+    # a 4 m x 3 m room seen from its middle; then the same view with a pet (a small box)
+    # standing 1 m ahead, where the first scan saw the floor through to the far wall
+    room = np.array([[0, 0, 4, 0], [4, 0, 4, 3], [4, 3, 0, 3], [0, 3, 0, 0]], float)
+    pet = np.array([[2.9, 1.4, 3.0, 1.4], [3.0, 1.4, 3.0, 1.6], [3.0, 1.6, 2.9, 1.6],
+                    [2.9, 1.6, 2.9, 1.4]], float)
+    pose = np.array([2.0, 1.5, 0.0])
+    first = cast_scan(room, pose)
+    second = cast_scan(np.vstack([room, pet]), pose)
+    m = Mapper(MapperParams(moving_nodes=6))
+    m.update(first, Pose2D.from_array(pose), 0.0)
+    pts = m._body_points(second)
+    kept = m._static_points(pts, pose)
+    gone = len(pts) - len(kept)
+    assert gone > 0
+    # exactly the pet's points are gone: every kept point is on the room's walls
+    world = kept + pose[:2]
+    on_wall = ((np.abs(world[:, 0]) < 1e-6) | (np.abs(world[:, 0] - 4) < 1e-6)
+               | (np.abs(world[:, 1]) < 1e-6) | (np.abs(world[:, 1] - 3) < 1e-6))
+    assert on_wall.all()
+    near_pet = np.hypot(pts[:, 0] - 0.9, pts[:, 1]) < 0.2
+    assert gone == int(near_pet.sum())
+    # with the filter off every point is kept
+    off = Mapper(MapperParams())
+    off.update(first, Pose2D.from_array(pose), 0.0)
+    assert len(off._static_points(pts, pose)) == len(pts)

@@ -124,7 +124,7 @@ class SelectionParams:
     goal_samples: int = 8
     goal_spacing: float = 0.25
     view_share: float = 0.5
-    tour_candidates: int = 6
+    tour_candidates: int = 0
     tour_weight: float = 1.0
     tour_home: bool = True
 

@@ -65,6 +65,11 @@ class MapperParams:
         The front end matches against the last ``local_map_nodes`` nodes within
         ``local_map_distance`` of travel (a long local map anchors the heading over more
         of the recent trajectory, which keeps the drift over ten nodes down).
+    moving_nodes, moving_margin
+        Points of a new scan that lie where one of the last ``moving_nodes`` nodes' beams
+        (and the beams beside them) passed more than ``moving_margin`` m beyond are left
+        out of matching and of the node: something moved there (a person, a pet), and
+        matching it against the walls would pull the pose (0 nodes: keep every point).
     linear_window, angular_window
         Front-end search window around the odometry prediction (m, rad); it grows by
         ``window_growth`` times the odometry motion (m per m, rad per rad).
@@ -114,6 +119,8 @@ class MapperParams:
     search_voxel: float = 0.15
     sigma: float = 0.05
     local_map_nodes: int = 24
+    moving_nodes: int = 0
+    moving_margin: float = 0.2
     local_map_distance: float = 24.0
     linear_window: float = 0.25
     angular_window: float = math.radians(8.0)
@@ -160,6 +167,8 @@ class MapperParams:
             raise ConfigError("voxel and window_growth must be non-negative")
         if self.linear_window < 0 or self.angular_window < 0:
             raise ConfigError("search windows must be non-negative")
+        if self.moving_nodes < 0 or not self.moving_margin > 0:
+            raise ConfigError("moving_nodes must be >= 0 and moving_margin positive")
         if self.local_map_nodes < 1 or self.optimize_every < 1 or self.optimize_iterations < 1:
             raise ConfigError("local_map_nodes, optimize_every, optimize_iterations must be >= 1")
         if not 0.0 <= self.min_match_score < 1.0:
@@ -183,8 +192,10 @@ class MapperParams:
         range the submaps nearest by straight-line distance often lie behind a wall and
         fail to match, and with only two tries the submaps that saw the same room are
         never tried: a heading error the front end picked up early, e.g. from a pet
-        moving next to the robot, then turns the whole map). ``overrides`` replace any
-        field.
+        moving next to the robot, then turns the whole map), and the points of a person
+        or a pet walking where the last six nodes saw floor left out of matching (at long
+        range a small heading error of the prediction would throw walls out too, so the
+        long-range defaults keep every point). ``overrides`` replace any field.
 
         >>> from cleanbot.robot.description import load_robot_model
         >>> p = MapperParams.for_lidar(load_robot_model().lidar)
@@ -205,6 +216,7 @@ class MapperParams:
             sensor_offset=spec.pose,
             loop=LoopClosureParams(sigma=0.02, resolution=0.025, accept_distance=0.05,
                                    max_candidates=4),
+            moving_nodes=6,
         )
         values.update(overrides)
         values.setdefault("occupancy", OccupancyParams(
@@ -302,6 +314,7 @@ class Mapper:
             pose = o.copy()
             info = None
         else:
+            pts = self._static_points(pts, o)
             pose, info, score = self._match(pts, o, odom_uncertain)
         node = self._add_node(pose, o, stamp, scan, pts, info, self._body_surface(scan))
         self._updates.append((stamp, node, np.zeros(3)))
@@ -437,6 +450,25 @@ class Mapper:
         if not res.success or res.score < p.min_match_score:
             return pred, odom_info, res.score
         return res.pose, self._match_information(res.covariance), res.score
+
+    def _static_points(self, pts: np.ndarray, odom: np.ndarray) -> np.ndarray:
+        """``pts`` (body frame) without those that lie, at the odometry prediction, where
+        a recent node saw through (see ``moving_nodes``); all of them when fewer than
+        half would be left."""
+        p = self.params
+        n = self.num_nodes
+        if p.moving_nodes <= 0 or n == 0 or len(pts) == 0:
+            return pts
+        last = n - 1
+        pred = compose_arrays(self._poses[last], relative_arrays(self._odom[last], odom))
+        world = transform_points(pred, pts)
+        moving = np.zeros(len(pts), bool)
+        for k in range(max(0, n - p.moving_nodes), n):
+            sensor = compose_arrays(self._poses[k], self._offset)
+            moving |= _seen_through(world, sensor, self._scans[k], p.moving_margin)
+        if np.count_nonzero(~moving) < 0.5 * len(pts):
+            return pts
+        return pts[~moving]
 
     def _covered(self, pts: np.ndarray, pred: np.ndarray) -> np.ndarray:
         """The points the recent nodes could have seen (within their usable range).
@@ -577,6 +609,49 @@ def _thin(pts: np.ndarray, voxel: float) -> np.ndarray:
     key = np.floor(pts / voxel).astype(np.int64)
     _, idx = np.unique(key[:, 0] * 1_000_003 + key[:, 1], return_index=True)
     return pts[np.sort(idx)]
+
+
+def _seen_through(world: np.ndarray, sensor: np.ndarray, scan: LaserScan,
+                  margin: float) -> np.ndarray:
+    """Which ``world`` points lie where ``scan``, taken from ``sensor`` (x, y, θ), saw
+    free space at least ``margin`` m beyond them: the beam towards the point and the two
+    beside it all reached farther (a no-hit beam reaches ``range_max``; a point outside
+    the field of view or a ``nan`` reading is not seen through).
+
+    >>> from cleanbot.core.types import LaserScan
+    >>> s = LaserScan(np.full(8, 3.0), 0.0, np.pi / 4, 0.1, 3.5, 0.0)
+    >>> _seen_through(np.array([[1.0, 0.0], [2.9, 0.0], [0.0, 1.0]]), np.zeros(3), s, 0.2)
+    array([ True, False,  True])
+    """
+    r = np.asarray(scan.ranges, float)
+    n = len(r)
+    if n == 0 or len(world) == 0:
+        return np.zeros(len(world), bool)
+    free = np.where(np.isinf(r), scan.range_max, r)
+    free = np.where(np.isnan(free), 0.0, free)
+    dx = world[:, 0] - sensor[0]
+    dy = world[:, 1] - sensor[1]
+    dist = np.hypot(dx, dy)
+    bearing = np.arctan2(dy, dx) - sensor[2] - scan.angle_min
+    inc = float(scan.angle_increment)
+    full = abs(n * inc) >= 2.0 * np.pi - 1.5 * abs(inc)
+    if full:
+        bearing = np.mod(bearing, 2.0 * np.pi)
+    else:
+        bearing = (bearing + np.pi) % (2.0 * np.pi) - np.pi
+        bearing = np.where(bearing < -0.5 * abs(inc), bearing + 2.0 * np.pi, bearing)
+    i = np.rint(bearing / inc).astype(np.int64)
+    out = np.ones(len(world), bool)
+    for d in (-1, 0, 1):
+        j = i + d
+        if full:
+            j = np.mod(j, n)
+            ok = np.ones(len(j), bool)
+        else:
+            ok = (j >= 0) & (j < n)
+            j = np.clip(j, 0, n - 1)
+        out &= ok & (free[j] > dist + margin)
+    return out
 
 
 def _offset_points(offset: np.ndarray, pts: np.ndarray) -> np.ndarray:
