@@ -543,6 +543,7 @@ class Explorer:
         self._refresh(self._obs.time)
         reason = None
         fell = False
+        cleared = False  # the sensed obstacles were forgotten since the last goal
         while reason is None:
             now = self._obs.time
             if now >= self._deadline:
@@ -555,11 +556,29 @@ class Explorer:
             if self._last_map_t < now:  # not already refreshed at this instant (arrival, seen)
                 self._refresh(now)
             sel = self._select(pose)
+            if sel.best is None and sel.unreachable and not cleared:
+                # every frontier left looks unreachable: a person standing in the doorway
+                # may have closed the robot's room off in the sensed obstacles. Forget
+                # them, turn round once to sense anew, and look again before giving up
+                cleared = True
+                nav.global_costmap.clear()
+                nav.local_costmap.clear()
+                try:
+                    self._spin(nav)
+                except _Interrupt as e:
+                    if e.why in ("time limit", "wall time limit"):
+                        reason = e.why
+                        break
+                except PlanningError:
+                    pass  # cannot turn here: look again from where it stands
+                self._refresh(self._obs.time)
+                continue
             self._unreachable = len(sel.unreachable)
             cand = sel.best
             if cand is None:
                 reason = "complete"
                 break
+            cleared = False
             self._target = cand
             self._last_select_t = now
             self._progress = (now, None)
