@@ -22,12 +22,14 @@ The score to minimise is ``path_cost + turn_weight * |turn| - gain_weight * gain
 whose gain is small for the length of the drive to it waits until nothing better is left
 (``trip_gain``).
 
-The greedy score looks one goal ahead. The best few candidates are then compared by the
-**tour** each one opens (the frontier-TSP idea of Kulich et al. 2011): its score plus
-the length of a nearest-neighbour tour from it through the other candidates and back to
-the start (where the run ends), with path costs from one wavefront per candidate that
-stops once it has reached the others. Going first to the wing across the home, and
-finishing the rooms near the start on the way back, saves a crossing.
+The greedy score looks one goal ahead. With ``tour_candidates`` set, the best few
+candidates are then compared by the **tour** each one opens (the frontier-TSP idea of
+Kulich et al. 2011): its score plus the length of a nearest-neighbour tour from it
+through the other candidates and back to the start (where the run ends), with path costs
+from one wavefront per candidate that stops once it has reached the others. In a small
+home, going first to the wing across it and finishing the rooms near the start on the way
+back saves a crossing; in a large building, where new frontiers keep opening far away,
+the tour misleads (it is off by default).
 """
 
 from __future__ import annotations
