@@ -174,6 +174,17 @@ def test_push_clear_moves_points_out_of_a_legs_reach_and_leaves_the_rest():
     assert inside[0] == pytest.approx([0.52, 0.52])  # inside the cell: left where it is
 
 
+def _drive(ctl, pose, cur, path, costs, steps, **kw):
+    """Follow ``path`` for ``steps`` control cycles of 0.1 s, moving the robot exactly as
+    commanded; yields the pose after each cycle."""
+    for _ in range(steps):
+        cur = ctl.compute(pose, cur, path, costs, RES, (0.0, 0.0), **kw).twist
+        th = pose.theta + cur.w * 0.1
+        pose = Pose2D(pose.x + cur.v * 0.1 * math.cos(th), pose.y + cur.v * 0.1 *
+                      math.sin(th), th)
+        yield pose
+
+
 def _inflated(data, res=RES, inscribed=0.165):
     from cleanbot.maps.costmap import CellBounds, Costmap2D
     from cleanbot.maps.layers.inflation import InflationLayer
@@ -208,13 +219,8 @@ def test_robot_params_keep_the_body_off_a_small_obstacle_beside_the_path():
     assert sure > 0
     ends = []
     for ctl, kw in ((plain, {}), (exact, {}), (exact, {"sure_clear": sure})):
-        pose, cur, closest = start, Twist(0.2, 0.0), np.inf
-        for _ in range(60):
-            r = ctl.compute(pose, cur, path, costs, RES, (0.0, 0.0), **kw)
-            cur = r.twist
-            th = pose.theta + cur.w * 0.1
-            pose = Pose2D(pose.x + cur.v * 0.1 * math.cos(th), pose.y + cur.v * 0.1 *
-                          math.sin(th), th)
+        closest = np.inf
+        for pose in _drive(ctl, start, Twist(0.2, 0.0), path, costs, 60, **kw):
             dy = max(0.0, 1.80 - pose.y, pose.y - 1.85)
             dx = max(0.0, 2.00 - pose.x, pose.x - 2.05)
             closest = min(closest, math.hypot(dx, dy))
@@ -234,15 +240,10 @@ def test_a_robot_already_too_near_a_wall_never_creeps_into_it():
     costs[:20, :] = 254  # the wall's face at y = 1.0
     p = DWAParams(body_radius=0.165, footprint_margin=0.004)
     ctl = DWAController(p)
-    pose, cur = Pose2D(1.0, 1.0 + 0.1657, -0.1), Twist(0.1, 0.0)  # heading into it
+    start, cur = Pose2D(1.0, 1.0 + 0.1657, -0.1), Twist(0.1, 0.0)  # heading into it
     path = np.column_stack([np.linspace(1.0, 3.5, 51), np.full(51, 1.15)])
     gaps = []
-    for _ in range(40):
-        r = ctl.compute(pose, cur, path, costs, RES, (0.0, 0.0))
-        cur = r.twist
-        th = pose.theta + cur.w * 0.1
-        pose = Pose2D(pose.x + cur.v * 0.1 * math.cos(th), pose.y + cur.v * 0.1 *
-                      math.sin(th), th)
+    for pose in _drive(ctl, start, cur, path, costs, 40):
         gaps.append(pose.y - 1.0 - 0.165)
     assert min(gaps) > 0.0
     assert pose.theta > -0.05  # it turns away instead
@@ -282,16 +283,11 @@ def test_a_robot_believed_inside_its_margin_gets_out_before_driving_on():
     p = DWAParams(body_radius=0.165, footprint_margin=0.016)
     ctl = DWAController(p)
     y0 = 1.0 + 0.162
-    pose, cur = Pose2D(1.0, y0, 0.0), Twist(0.3, 0.0)
+    start, cur = Pose2D(1.0, y0, 0.0), Twist(0.3, 0.0)
     path = np.column_stack([np.linspace(1.0, 3.5, 51), np.full(51, y0)])
     # driven on, it never comes nearer and works its way out
     gaps = []
-    for _ in range(60):
-        r = ctl.compute(pose, cur, path, costs, RES, (0.0, 0.0))
-        cur = r.twist
-        th = pose.theta + cur.w * 0.1
-        pose = Pose2D(pose.x + cur.v * 0.1 * math.cos(th), pose.y + cur.v * 0.1 *
-                      math.sin(th), th)
+    for pose in _drive(ctl, start, cur, path, costs, 60):
         gaps.append(pose.y - 1.0)
     assert min(gaps) >= 0.162 - 1e-3
     assert gaps[-1] >= 0.162 + 0.005  # working its way out

@@ -563,9 +563,9 @@ def plan_coverage(
     _, angle, cells = best
     here = np.array([start.x, start.y]) if start is not None else None
     transits = _Transits(cm, frame, params.astar)
-    loops = _boundary_loops(regions, reach, frame, robot, params)
-    contours = None
+    loops, contours = [], None
     if params.edge_pass:
+        loops = _boundary_loops(regions, reach, frame, robot, params)
         hug = loops if params.detour_offset <= 0 else _boundary_loops(
             regions, reach, frame, robot, params, params.detour_offset)
         contours = _Contours(hug, frame, snap=1.5 + params.detour_offset / res)

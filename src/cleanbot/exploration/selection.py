@@ -212,9 +212,18 @@ class FrontierSelector:
 # kernels
 # ---------------------------------------------------------------------------------------
 @njit(cache=True)
-def _dijkstra(cost, lut, start, dist, parent):
+def _dijkstra(cost, lut, start, dist, parent, targets):
+    """Path costs (cells) from ``start`` into ``dist`` and the parents into ``parent``;
+    with ``targets`` (flat indices) the search stops once every one of them is settled,
+    without it covers every cell it can reach."""
     h, w = cost.shape
     flat = cost.ravel()
+    want = np.zeros(h * w if targets.shape[0] > 0 else 0, np.bool_)
+    left = 0
+    for t in targets:
+        if not want[t]:
+            want[t] = True
+            left += 1
     dist[start] = 0.0
     parent[start] = start
     heap = [(0.0, start)]
@@ -224,6 +233,11 @@ def _dijkstra(cost, lut, start, dist, parent):
         d, i = heapq.heappop(heap)
         if d > dist[i]:
             continue
+        if targets.shape[0] > 0 and want[i]:
+            want[i] = False
+            left -= 1
+            if left == 0:
+                break
         r = i // w
         c = i - r * w
         wi = lut[flat[i]]
@@ -249,57 +263,6 @@ def _dijkstra(cost, lut, start, dist, parent):
                 heapq.heappush(heap, (nd, j))
 
 
-@njit(cache=True)
-def _dijkstra_to(cost, lut, start, targets):
-    """Path costs (cells) from ``start`` to each flat index of ``targets`` (``inf`` when
-    unreachable), the search stopping once every target is settled."""
-    h, w = cost.shape
-    flat = cost.ravel()
-    dist = np.full(h * w, np.inf)
-    want = np.zeros(h * w, np.bool_)
-    left = 0
-    for t in targets:
-        if not want[t]:
-            want[t] = True
-            left += 1
-    dist[start] = 0.0
-    heap = [(0.0, start)]
-    dr8 = np.array([1, -1, 0, 0, 1, 1, -1, -1])
-    dc8 = np.array([0, 0, 1, -1, 1, -1, 1, -1])
-    while len(heap) > 0 and left > 0:
-        d, i = heapq.heappop(heap)
-        if d > dist[i]:
-            continue
-        if want[i]:
-            want[i] = False
-            left -= 1
-        r = i // w
-        c = i - r * w
-        wi = lut[flat[i]]
-        for k in range(8):
-            rr = r + dr8[k]
-            cc = c + dc8[k]
-            if rr < 0 or rr >= h or cc < 0 or cc >= w:
-                continue
-            j = rr * w + cc
-            wj = lut[flat[j]]
-            if wj == np.inf:
-                continue
-            step = 1.0
-            if k >= 4:
-                if lut[flat[r * w + cc]] == np.inf and lut[flat[rr * w + c]] == np.inf:
-                    continue
-                step = 1.4142135623730951
-            nd = d + 0.5 * step * (wi + wj)
-            if nd < dist[j]:
-                dist[j] = nd
-                heapq.heappush(heap, (nd, j))
-    out = np.empty(targets.shape[0])
-    for k in range(targets.shape[0]):
-        out[k] = dist[targets[k]]
-    return out
-
-
 def pairwise_costs(cost: np.ndarray, cells: Sequence[tuple[int, int]], weights: np.ndarray,
                    resolution: float = 1.0) -> np.ndarray:
     """Path costs between every pair of ``cells`` under the A* cost model (``inf`` where
@@ -318,7 +281,9 @@ def pairwise_costs(cost: np.ndarray, cells: Sequence[tuple[int, int]], weights: 
     out = np.full((n, n), np.inf)
     for i in range(n):
         if np.isfinite(lut[cost.flat[flat[i]]]):
-            out[i] = _dijkstra_to(cost, lut, flat[i], flat)
+            dist = np.full(cost.size, np.inf)
+            _dijkstra(cost, lut, flat[i], dist, np.full(cost.size, -1, np.int64), flat)
+            out[i] = dist[flat]
     return out * float(resolution)
 
 
@@ -360,7 +325,8 @@ def wavefront(cost: np.ndarray, start_rc: tuple[int, int], weights: np.ndarray,
     parent = np.full(h * w, -1, np.int64)
     r, c = int(start_rc[0]), int(start_rc[1])
     if 0 <= r < h and 0 <= c < w and np.isfinite(weights[cost[r, c]]):
-        _dijkstra(cost, np.asarray(weights, np.float64), r * w + c, dist, parent)
+        _dijkstra(cost, np.asarray(weights, np.float64), r * w + c, dist, parent,
+                  np.zeros(0, np.int64))
     return (dist * float(resolution)).reshape(h, w), parent
 
 

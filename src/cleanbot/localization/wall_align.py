@@ -25,7 +25,7 @@ import numpy as np
 from numba import njit
 
 from cleanbot.core.errors import ConfigError
-from cleanbot.core.geometry import Pose2D
+from cleanbot.core.geometry import Pose2D, transform_points
 from cleanbot.maps.distance import nearest_square
 
 __all__ = ["WallAlignParams", "WallAligner"]
@@ -132,9 +132,8 @@ class WallAligner:
         pts = scan.points()
         if len(pts) == 0:
             return 0.0, 0.0, 0
-        c, s = math.cos(sensor_pose.theta), math.sin(sensor_pose.theta)
-        x = sensor_pose.x + c * pts[:, 0] - s * pts[:, 1]
-        y = sensor_pose.y + s * pts[:, 0] + c * pts[:, 1]
+        world = transform_points(sensor_pose, pts)
+        x, y = world[:, 0], world[:, 1]
         near = np.hypot(x - centre.x, y - centre.y) <= p.reach
         if int(near.sum()) < p.min_points:
             return 0.0, 0.0, int(near.sum())

@@ -427,11 +427,15 @@ class Mapper:
             w = self._world_surf[k] = transform_points(self._poses[k], self._surfaces[k][0])
         return w
 
-    def _match(self, pts: np.ndarray, odom: np.ndarray, uncertain: bool):
-        p = self.params
+    def _predict(self, odom: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The odometry motion since the last node and the pose it predicts."""
         last = self.num_nodes - 1
         delta = relative_arrays(self._odom[last], odom)
-        pred = compose_arrays(self._poses[last], delta)
+        return delta, compose_arrays(self._poses[last], delta)
+
+    def _match(self, pts: np.ndarray, odom: np.ndarray, uncertain: bool):
+        p = self.params
+        delta, pred = self._predict(odom)
         dist = math.hypot(delta[0], delta[1])
         rot = abs(float(delta[2]))
         lw = min(p.linear_window + p.window_growth * dist, p.max_linear_window)
@@ -459,9 +463,7 @@ class Mapper:
         n = self.num_nodes
         if p.moving_nodes <= 0 or n == 0 or len(pts) == 0:
             return pts
-        last = n - 1
-        pred = compose_arrays(self._poses[last], relative_arrays(self._odom[last], odom))
-        world = transform_points(pred, pts)
+        world = transform_points(self._predict(odom)[1], pts)
         moving = np.zeros(len(pts), bool)
         for k in range(max(0, n - p.moving_nodes), n):
             sensor = compose_arrays(self._poses[k], self._offset)
