@@ -101,6 +101,31 @@ def test_a_person_next_to_the_robot_is_left_out():
     assert tx == pytest.approx(-0.015, abs=2e-3) and ty == pytest.approx(0.01, abs=2e-3)
 
 
+@settings(max_examples=25, deadline=None)
+@given(dx=st.floats(-0.06, 0.06), dy=st.floats(-0.06, 0.06), dth=st.floats(-0.04, 0.04),
+       th=st.floats(-math.pi, math.pi))
+def test_the_pose_stage_recovers_heading_and_position_from_the_whole_room(dx, dy, dth, th):
+    # a person stands by; the estimate is off by up to 8.5 cm and 2.3 degrees
+    true = Pose2D(1.3, 1.1, th)
+    est = Pose2D(true.x + dx, true.y + dy, th + dth)
+    scan = scan_from(true, blob=(1.9, 1.6, 0.15))
+    fixed, used = WallAligner(room()).correct(scan, est, est)
+    assert used >= 200
+    assert fixed.x == pytest.approx(true.x, abs=2e-3)
+    assert fixed.y == pytest.approx(true.y, abs=2e-3)
+    assert abs(math.remainder(fixed.theta - true.theta, 2 * math.pi)) < 2e-3
+
+
+def test_the_pose_stage_leaves_an_estimate_it_cannot_fix_alone():
+    true = Pose2D(1.3, 1.1, 0.2)
+    far = Pose2D(1.6, 1.1, 0.2)  # 30 cm off: beyond max_pose_shift
+    assert WallAligner(room()).correct(scan_from(true), far, far)[0] == far
+    off = WallAligner(room(), WallAlignParams(pose_reach=0.0))
+    assert off.correct(scan_from(true), far, far)[0] == far  # stage switched off
+    with pytest.raises(ConfigError):
+        WallAlignParams(pose_inliers=(0.1, 0.0))
+
+
 def test_no_correction_without_walls_in_reach_or_when_too_large():
     centre = Pose2D(2.0, 1.5, 0.0)  # 1 m from every wall: nothing within 0.8 m
     assert WallAligner(room()).shift(scan_from(centre), centre, centre)[:2] == (0.0, 0.0)

@@ -134,9 +134,32 @@ def test_hits_on_the_static_map_walls_can_be_ignored():
     layer.ignore_hits_near(static)
     # one beam hits 1 cm in front of the wall (noise), one hits a person at x = 0.2 m
     scan = _scan([0.43 - 0.1, 0.1], angle_min=0.0, inc=math.pi / 2, range_max=2.0)
-    obs = ScanObservation(scan, Pose2D(0.1, 0.3, 0.0))
+    obs = ScanObservation(scan, Pose2D(0.1, 0.325, 0.0))
     layer.update_bounds(cm, None, [obs], CellBounds.empty())
     g = layer.grid.data
     assert g[6, 8] != 254  # the wall's own hit marks nothing ...
-    assert g[6, 5] == 255  # ... and clears nothing
+    assert g[6, 5] == 0  # ... but clears the cells its beam crossed
     assert g[8, 2] == 254  # the person's hit is marked
+
+
+def test_a_stale_mark_in_front_of_a_wall_is_wiped_by_the_beams_that_cross_it():
+    from cleanbot.maps.grid import OccupancyGrid
+
+    occ = np.zeros((12, 12), bool)
+    occ[:, 9] = True  # a wall at x = 0.45 .. 0.5 m
+    static = OccupancyGrid.from_masks(occ, 0.05, Pose2D(0.0, 0.0))
+    layer = ObstacleLayer(ObstacleLayerParams(), 0.0)
+    cm = Costmap2D.filled(12, 12, 0.05, 0.0, 0.0, 255)
+    layer.match_size(cm)
+    layer.ignore_hits_near(static)
+    # a beam that ended 8 cm in front of the wall (a pose error) marked the cell at x 0.35
+    stale = ScanObservation(_scan([0.27], angle_min=0.0, inc=1.0, range_max=2.0),
+                            Pose2D(0.1, 0.325, 0.0))
+    layer.update_bounds(cm, None, [stale], CellBounds.empty())
+    assert layer.grid.data[6, 7] == 254
+    # the next beam along the same line reaches the wall (its hit is the map's own)
+    wall = ScanObservation(_scan([0.345], angle_min=0.0, inc=1.0, range_max=2.0),
+                           Pose2D(0.1, 0.325, 0.0))
+    layer.update_bounds(cm, None, [wall], CellBounds.empty())
+    assert layer.grid.data[6, 7] == 0
+    assert layer.grid.data[6, 9] != 254

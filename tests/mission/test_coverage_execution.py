@@ -130,3 +130,36 @@ def test_a_route_whose_last_reachable_piece_stays_blocked_is_not_done():
                                                    A=np.ones((20, 130), bool)))
     run = execute_plan(Nav(), plan, grid=grid, mop_up=False)
     assert not run.succeeded and "blocked" in run.reasons
+
+
+def test_a_start_marked_since_the_plan_is_skipped_and_the_route_still_driven():
+    # the cliff sensors found the stairs on the way to the first lane: its start now lies
+    # in a drop-off mark, and the route is joined where the robot can get to it
+    from types import SimpleNamespace
+
+    from cleanbot.core.errors import GoalOccupied
+    from cleanbot.coverage.regions import Window
+    from cleanbot.maps.grid import OccupancyGrid
+    from cleanbot.mission.navigator import densify
+
+    route = densify(np.array([[0.1, 0.5], [5.9, 0.5]]), 0.05)
+    driven = []
+
+    class Nav:
+        pose = Pose2D(3.0, 0.5)
+
+        def navigate_to(self, goal):
+            raise GoalOccupied(f"goal ({goal.x:.2f}, {goal.y:.2f}) is inside an obstacle")
+
+        def follow_path(self, xy):
+            driven.append(np.asarray(xy, float))
+            return SimpleNamespace(succeeded=True, reason=None, driven=np.asarray(xy, float),
+                                   distance=0.0, duration=1.0, collisions=0, reached=xy[-1])
+
+    grid = OccupancyGrid(np.zeros((20, 130), np.int8), 0.05)
+    plan = SimpleNamespace(route=route, start=Pose2D(0.1, 0.5), cleaning_width=0.3,
+                           regions=SimpleNamespace(window=Window(0, 0, 20, 130),
+                                                   A=np.ones((20, 130), bool)))
+    run = execute_plan(Nav(), plan, grid=grid, mop_up=False)
+    assert run.succeeded
+    assert len(driven) == 1 and np.allclose(driven[0][-1], [5.9, 0.5])

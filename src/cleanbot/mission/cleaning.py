@@ -181,7 +181,7 @@ def _clean_room(nav, grid, robot, res: RoomResult, mask, cleaned, keepout, on_pl
     the robot can reach is a room done, not a failure."""
     from cleanbot.coverage.planner import plan_coverage
     from cleanbot.coverage.zone import CoverageError
-    from cleanbot.mission.coverage_execution import execute_plan
+    from cleanbot.mission.coverage_execution import execute_plan, try_drive
 
     # the drop-offs and bumps the navigator marked while cleaning the rooms before count
     keepout = list(keepout) + [z for z in getattr(nav, "keepout_zones", ())
@@ -203,7 +203,7 @@ def _clean_room(nav, grid, robot, res: RoomResult, mask, cleaned, keepout, on_pl
             on_plan(plan)
         if head is not None:
             head.on = False
-            nav.navigate_to(plan.start)  # to the first lane, brushes off
+            try_drive(nav, plan.start)  # to the first lane, brushes off
             head.on = True
         view = tracker.view(plan.regions.window) if tracker is not None else None
         run = execute_plan(nav, plan, view, grid=grid, aim=aim)
@@ -222,9 +222,10 @@ def cleaning_navigator(robot_io, grid, robot, *, keepout=(), pose_source=None,
     ``margin`` is how far (m) the body keeps from walls, beyond its radius, in the plan,
     the controller and the blockage checks alike: a few millimetres on the true pose; on a
     localizer's estimate (``pose_source``), what is left of its error has to fit in it
-    too. With ``align_walls`` the estimate is first moved onto the walls the lidar sees
-    next to the robot (:class:`~cleanbot.mission.pose_sources.WallAlignedPose`), which
-    takes most of that error out.
+    too. With ``align_walls`` the estimate is first corrected on the walls the lidar sees,
+    heading and position on the whole room's, then position on those next to the robot
+    (:class:`~cleanbot.mission.pose_sources.WallAlignedPose`), which takes most of that
+    error out.
     """
     from dataclasses import replace
 

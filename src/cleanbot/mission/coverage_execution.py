@@ -24,7 +24,7 @@ from cleanbot.core.geometry import Pose2D
 from cleanbot.coverage.tracker import CoverageTracker
 
 __all__ = ["CoverageRun", "execute_plan", "coverage_navigator", "coverage_dwa_params",
-           "coverage_navigator_params", "StaticHitFilter"]
+           "coverage_navigator_params", "StaticHitFilter", "try_drive"]
 
 
 def coverage_dwa_params(robot, resolution: float = 0.05, *, footprint_margin: float = 0.004,
@@ -335,13 +335,17 @@ def _aim_stretch(stretch: np.ndarray, tracker: CoverageTracker, target: np.ndarr
     return stretch + shift[:, None] * nrm
 
 
-def _follow(nav, xy: np.ndarray):
-    """``nav.follow_path(xy)``, or ``None`` when its end lies where the navigator will not
-    go (inside a bump or drop-off mark made since the plan)."""
+def try_drive(nav, target):
+    """``nav.follow_path(target)`` (a path) or ``nav.navigate_to(target)`` (a pose), or
+    ``None`` when the end lies where the navigator will not go (inside a bump or drop-off
+    mark made since the plan: the cliff sensors may find the stairs on the way to a room's
+    first lane)."""
     from cleanbot.core.errors import GoalOccupied, GoalOutsideMap
 
     try:
-        return nav.follow_path(xy)
+        if isinstance(target, Pose2D):
+            return nav.navigate_to(target)
+        return nav.follow_path(target)
     except (GoalOccupied, GoalOutsideMap):
         return None
 
@@ -376,8 +380,11 @@ def execute_plan(nav, plan, tracker: CoverageTracker | None = None, *, grid=None
 
     reg = plan.regions
     results = []
-    to_start = nav.navigate_to(Pose2D(plan.start.x, plan.start.y, plan.start.theta))
-    results.append(to_start)
+    # a start marked since the plan (a drop-off found on the way) is left out: the route
+    # is then joined at its first point the robot can get to
+    to_start = try_drive(nav, Pose2D(plan.start.x, plan.start.y, plan.start.theta))
+    if to_start is not None:
+        results.append(to_start)
     route = _clear_route(nav, densify(np.asarray(plan.route, float), spacing))
     k = 0
     resumes = total_resumes = 0
@@ -387,7 +394,7 @@ def execute_plan(nav, plan, tracker: CoverageTracker | None = None, *, grid=None
     # zones: floor beyond a drop-off the cliff sensors found since the plan was made (the
     # map shows it as floor) is left out rather than tried again and again
     reach = _reachable(nav, route)
-    if to_start.reason != "fell":
+    if to_start is None or to_start.reason != "fell":
         while True:
             ahead = np.flatnonzero(reach[k:])
             if len(ahead) == 0:
@@ -401,7 +408,7 @@ def execute_plan(nav, plan, tracker: CoverageTracker | None = None, *, grid=None
             if len(rest) < 2:
                 k = end
                 continue
-            res = _follow(nav, rest)
+            res = try_drive(nav, rest)
             if res is None:  # the piece's end lies in a mark the sensors made: skip it
                 last_ok = False
                 k = end
@@ -439,7 +446,7 @@ def execute_plan(nav, plan, tracker: CoverageTracker | None = None, *, grid=None
             reach = _reachable(nav, route)  # with what the sensors marked meanwhile
     # the route itself decides success; mop-up passes after it are a bonus
     rounds = int(mop_up)  # True: one round
-    fell = results[-1].reason == "fell"
+    fell = bool(results) and results[-1].reason == "fell"
     while rounds > 0 and tracker is not None and not fell:
         rounds -= 1
         before = tracker.coverage(reg.A)
@@ -453,7 +460,7 @@ def execute_plan(nav, plan, tracker: CoverageTracker | None = None, *, grid=None
             if aim:
                 # towards what is still unclean, as near the walls as the body may come
                 stretch = _clear_route(nav, _aim_stretch(stretch, tracker, reg.A))
-            res = _follow(nav, stretch)
+            res = try_drive(nav, stretch)
             if res is None:
                 continue
             results.append(res)

@@ -83,12 +83,14 @@ class AmclPose:
 
 
 class WallAlignedPose:
-    """A pose source whose estimate is moved by the wall alignment of each new scan.
+    """A pose source whose estimate is corrected by the wall alignment of each new scan.
 
-    ``inner`` gives the estimate (e.g. :class:`AmclPose`) on the map ``grid``; the
-    translation :class:`~cleanbot.localization.wall_align.WallAligner` finds on a scan
-    (``params``: its :class:`~cleanbot.localization.wall_align.WallAlignParams`) is kept
-    until the next one. Other attributes are the inner source's.
+    ``inner`` gives the estimate (e.g. :class:`AmclPose`) on the map ``grid``. On each scan
+    :class:`~cleanbot.localization.wall_align.WallAligner` (``params``: its
+    :class:`~cleanbot.localization.wall_align.WallAlignParams`) first corrects heading and
+    position on the walls of the whole room, then the position on the walls next to the
+    robot; the correction (``shift``, ``turn``) is kept until the next scan. Other
+    attributes are the inner source's.
     """
 
     def __init__(self, inner, grid, robot, params=None) -> None:
@@ -99,6 +101,7 @@ class WallAlignedPose:
         self._lidar = robot.lidar.pose
         self._prev: tuple[float, Pose2D] | None = None
         self.shift = (0.0, 0.0)
+        self.turn = 0.0
 
     def update(self, obs) -> Pose2D:
         pose = self.inner.update(obs)
@@ -106,11 +109,13 @@ class WallAlignedPose:
             scan = obs.scans[-1]
             t0, before = self._prev if self._prev is not None else (obs.time, pose)
             at = interpolate_pose(before, pose, t0, obs.time, scan.stamp)
-            tx, ty, _ = self.aligner.shift(scan, at @ self._lidar, at)
-            self.shift = (tx, ty)
+            fixed, _ = self.aligner.correct(scan, at @ self._lidar, at)
+            tx, ty, _ = self.aligner.shift(scan, fixed @ self._lidar, fixed)
+            self.shift = (fixed.x - at.x + tx, fixed.y - at.y + ty)
+            self.turn = wrap_angle(fixed.theta - at.theta)
         self._prev = (obs.time, pose)
         tx, ty = self.shift
-        return Pose2D(pose.x + tx, pose.y + ty, pose.theta)
+        return Pose2D(pose.x + tx, pose.y + ty, wrap_angle(pose.theta + self.turn))
 
     def __getattr__(self, name):
         return getattr(self.inner, name)

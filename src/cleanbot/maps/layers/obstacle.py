@@ -10,11 +10,13 @@ Marks stay until a later beam clears them or :meth:`ObstacleLayer.clear` is call
 ``footprint_clearing_enabled`` the cells under the robot are set free after marking.
 
 With :meth:`ObstacleLayer.ignore_hits_near` given the static map, beams whose end point
-lies within a tolerance of an occupied map cell's centre are dropped (neither marking nor
-clearing): a wall face on a cell border is hit a centimetre in front of it or behind it at
-random (range noise), and without this the free cell in front of every wall keeps being
-marked, pushing the robot a cell further from every wall than the map requires. People,
-pets and moved chairs go through unchanged.
+lies within a tolerance of an occupied map cell's centre mark nothing (they still clear
+the cells they crossed): a wall face on a cell border is hit a centimetre in front of it
+or behind it at random (range noise), and without this the free cell in front of every
+wall keeps being marked, pushing the robot a cell further from every wall than the map
+requires. A mark left in front of a wall all the same (by a pose error, or a person who
+walked on) is wiped by the next beams that cross it to the wall. People, pets and moved
+chairs go through unchanged.
 
 The layer combines into the master with Nav2's "maximum" rule: unknown layer cells leave
 the master alone, known ones replace an unknown master cell or raise it.
@@ -251,9 +253,10 @@ class ObstacleLayer:
         self._static = None  # (grid, cells within the tolerance of an occupied centre)
 
     def ignore_hits_near(self, static_map, tolerance: float | None = None) -> None:
-        """Drop beams ending within ``tolerance`` m (default 1.2 cells) of the centre of an
+        """Let beams ending within ``tolerance`` m (default 1.2 cells) of the centre of an
         occupied cell of ``static_map`` (an :class:`~cleanbot.maps.grid.OccupancyGrid`, in
-        the costmap's frame); ``None`` as the map switches the filter off."""
+        the costmap's frame) mark nothing; they still clear the cells they crossed.
+        ``None`` as the map switches the filter off."""
         if static_map is None:
             self._static = None
             return
@@ -305,9 +308,10 @@ class ObstacleLayer:
         wx = pose.x + rr * np.cos(th)
         wy = pose.y + rr * np.sin(th)
         if self._static is not None and hit.any():
-            seen = hit & self._near_static(wx, wy)
-            mark &= ~seen
-            clear &= ~seen
+            # the map's own walls seen again mark nothing, but they still clear the cells
+            # their beams crossed: a stale mark in front of a wall (left by a pose error
+            # or a person who walked on) is wiped by the next beams that pass through it
+            mark &= ~(hit & self._near_static(wx, wy))
         mx, my = grid.world_to_map(wx, wy)
         ox, oy = grid.world_to_map(pose.x, pose.y)
         return float(ox), float(oy), mx, my, clear, mark
