@@ -191,7 +191,7 @@ def _align_pose(occ, res, ox, oy, px, py, cx, cy, inliers, prior, iterations):
 
 
 class WallAligner:
-    """Finds the wall-alignment translation of a scan on ``grid`` (see the module)."""
+    """Finds the wall-alignment correction of a scan on ``grid`` (see the module)."""
 
     def __init__(self, grid, params: WallAlignParams | None = None) -> None:
         self.params = params or WallAlignParams()
