@@ -122,16 +122,23 @@ def test_params_are_validated():
     assert (p.obstacle_max_range, p.raytrace_max_range) == (2.5, 3.0)
 
 
-def test_hits_on_the_static_map_walls_can_be_ignored():
+def _layer_before_a_wall():
+    """An obstacle layer (and its master) that ignores hits on the static map's wall, the
+    cells from x = 0.45 m to 0.5 m."""
     from cleanbot.maps.grid import OccupancyGrid
 
     occ = np.zeros((12, 12), bool)
-    occ[:, 9] = True  # a wall at x = 0.45 .. 0.5 m
+    occ[:, 9] = True
     static = OccupancyGrid.from_masks(occ, 0.05, Pose2D(0.0, 0.0))
     layer = ObstacleLayer(ObstacleLayerParams(), 0.0)
     cm = Costmap2D.filled(12, 12, 0.05, 0.0, 0.0, 255)
     layer.match_size(cm)
     layer.ignore_hits_near(static)
+    return layer, cm
+
+
+def test_hits_on_the_static_map_walls_can_be_ignored():
+    layer, cm = _layer_before_a_wall()
     # one beam hits 1 cm in front of the wall (noise), one hits a person at x = 0.2 m
     scan = _scan([0.43 - 0.1, 0.1], angle_min=0.0, inc=math.pi / 2, range_max=2.0)
     obs = ScanObservation(scan, Pose2D(0.1, 0.325, 0.0))
@@ -143,15 +150,7 @@ def test_hits_on_the_static_map_walls_can_be_ignored():
 
 
 def test_a_stale_mark_in_front_of_a_wall_is_wiped_by_the_beams_that_cross_it():
-    from cleanbot.maps.grid import OccupancyGrid
-
-    occ = np.zeros((12, 12), bool)
-    occ[:, 9] = True  # a wall at x = 0.45 .. 0.5 m
-    static = OccupancyGrid.from_masks(occ, 0.05, Pose2D(0.0, 0.0))
-    layer = ObstacleLayer(ObstacleLayerParams(), 0.0)
-    cm = Costmap2D.filled(12, 12, 0.05, 0.0, 0.0, 255)
-    layer.match_size(cm)
-    layer.ignore_hits_near(static)
+    layer, cm = _layer_before_a_wall()
     # a beam that ended 8 cm in front of the wall (a pose error) marked the cell at x 0.35
     stale = ScanObservation(_scan([0.27], angle_min=0.0, inc=1.0, range_max=2.0),
                             Pose2D(0.1, 0.325, 0.0))

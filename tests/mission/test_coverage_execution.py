@@ -95,20 +95,42 @@ def test_route_pieces_keep_short_gaps_and_stop_short_of_long_ones():
     assert _reachable(SimpleNamespace(), np.zeros((5, 2))).all()
 
 
-def test_a_route_whose_last_reachable_piece_stays_blocked_is_not_done():
+def _lane():
+    """A 5.8 m lane along y = 0.5 m, a point every 5 cm."""
+    from cleanbot.mission.navigator import densify
+
+    return densify(np.array([[0.1, 0.5], [5.9, 0.5]]), 0.05)
+
+
+def _plan_along(route):
+    """A plan whose route is ``route``, starting at (0.1, 0.5), on :func:`_empty_map`."""
     from types import SimpleNamespace
 
     from cleanbot.coverage.regions import Window
+
+    return SimpleNamespace(route=route, start=Pose2D(0.1, 0.5), cleaning_width=0.3,
+                           regions=SimpleNamespace(window=Window(0, 0, 20, 130),
+                                                   A=np.ones((20, 130), bool)))
+
+
+def _empty_map():
     from cleanbot.maps.grid import OccupancyGrid
-    from cleanbot.mission.navigator import densify
 
-    route = densify(np.array([[0.1, 0.5], [5.9, 0.5]]), 0.05)
+    return OccupancyGrid(np.zeros((20, 130), np.int8), 0.05)
+
+
+def _result(ok, xy):
+    """A navigator result that drove ``xy`` (blocked when not ``ok``)."""
+    from types import SimpleNamespace
+
+    xy = np.asarray(xy, float)
+    return SimpleNamespace(succeeded=ok, reason=None if ok else "blocked", driven=xy,
+                           distance=0.0, duration=1.0, collisions=0, reached=xy[-1])
+
+
+def test_a_route_whose_last_reachable_piece_stays_blocked_is_not_done():
+    route = _lane()
     cut = ((route[:, 0] > 2.0) & (route[:, 0] < 2.8)) | (route[:, 0] > 4.5)
-
-    def result(ok, xy):
-        xy = np.asarray(xy, float)
-        return SimpleNamespace(succeeded=ok, reason=None if ok else "blocked", driven=xy,
-                               distance=0.0, duration=1.0, collisions=0, reached=xy[-1])
 
     class Nav:
         pose = Pose2D(0.1, 0.5)
@@ -117,32 +139,23 @@ def test_a_route_whose_last_reachable_piece_stays_blocked_is_not_done():
             return ~cut[: len(xy)] if len(xy) == len(route) else np.ones(len(xy), bool)
 
         def navigate_to(self, goal):
-            return result(True, [[goal.x, goal.y]])
+            return _result(True, [[goal.x, goal.y]])
 
         def follow_path(self, xy):
             if xy[0][0] < 1.0:  # the first piece drives; the second is blocked for good
-                return result(True, xy)
-            return result(False, [[self.pose.x, self.pose.y]])
+                return _result(True, xy)
+            return _result(False, [[self.pose.x, self.pose.y]])
 
-    grid = OccupancyGrid(np.zeros((20, 130), np.int8), 0.05)
-    plan = SimpleNamespace(route=route, start=Pose2D(0.1, 0.5), cleaning_width=0.3,
-                           regions=SimpleNamespace(window=Window(0, 0, 20, 130),
-                                                   A=np.ones((20, 130), bool)))
-    run = execute_plan(Nav(), plan, grid=grid, mop_up=False)
+    run = execute_plan(Nav(), _plan_along(route), grid=_empty_map(), mop_up=False)
     assert not run.succeeded and "blocked" in run.reasons
 
 
 def test_a_start_marked_since_the_plan_is_skipped_and_the_route_still_driven():
     # the cliff sensors found the stairs on the way to the first lane: its start now lies
     # in a drop-off mark, and the route is joined where the robot can get to it
-    from types import SimpleNamespace
-
     from cleanbot.core.errors import GoalOccupied
-    from cleanbot.coverage.regions import Window
-    from cleanbot.maps.grid import OccupancyGrid
-    from cleanbot.mission.navigator import densify
 
-    route = densify(np.array([[0.1, 0.5], [5.9, 0.5]]), 0.05)
+    route = _lane()
     driven = []
 
     class Nav:
@@ -153,13 +166,8 @@ def test_a_start_marked_since_the_plan_is_skipped_and_the_route_still_driven():
 
         def follow_path(self, xy):
             driven.append(np.asarray(xy, float))
-            return SimpleNamespace(succeeded=True, reason=None, driven=np.asarray(xy, float),
-                                   distance=0.0, duration=1.0, collisions=0, reached=xy[-1])
+            return _result(True, xy)
 
-    grid = OccupancyGrid(np.zeros((20, 130), np.int8), 0.05)
-    plan = SimpleNamespace(route=route, start=Pose2D(0.1, 0.5), cleaning_width=0.3,
-                           regions=SimpleNamespace(window=Window(0, 0, 20, 130),
-                                                   A=np.ones((20, 130), bool)))
-    run = execute_plan(Nav(), plan, grid=grid, mop_up=False)
+    run = execute_plan(Nav(), _plan_along(route), grid=_empty_map(), mop_up=False)
     assert run.succeeded
     assert len(driven) == 1 and np.allclose(driven[0][-1], [5.9, 0.5])
