@@ -205,6 +205,9 @@ def test_robot_params_keep_the_body_off_a_small_obstacle_beside_the_path():
         max_angular_speed = 1.5
         max_linear_accel = 1.0
         max_angular_accel = 7.0
+        wheel_separation = 0.26
+        wheel_accel_limit = 1.0
+        max_wheel_speed = 0.35
 
     data = empty()
     data[36, 40] = 254  # square y 1.80..1.85: its top edge 0.15 m below the path
@@ -292,3 +295,76 @@ def test_a_robot_believed_inside_its_margin_gets_out_before_driving_on():
     assert min(gaps) >= 0.162 - 1e-3
     assert gaps[-1] >= 0.162 + 0.005  # working its way out
     assert pose.x > 1.5  # while still going on along the path
+
+
+def _base_path(v0, w0, v, w, seconds, sep=0.26, acc=1.0, vmax=0.35, dt=0.005):
+    """Pose after ``seconds`` of a base that ramps its wheels from (v0, w0) to the command
+    (v, w) at the limits, integrated in ``dt`` steps (the simulator's physics)."""
+    from cleanbot.robot.kinematics import integrate_pose, limit_wheel_speeds
+
+    left, right = v0 - 0.5 * w0 * sep, v0 + 0.5 * w0 * sep
+    x = y = th = 0.0
+    for _ in range(round(seconds / dt)):
+        left, right = limit_wheel_speeds(v - 0.5 * w * sep, v + 0.5 * w * sep, left, right, dt,
+                                         max_speed=vmax, max_accel=acc)
+        x, y, th = integrate_pose(x, y, th, left, right, dt, sep)
+    return Pose2D(x, y, th)
+
+
+DRIVE = dict(wheel_separation=0.26, wheel_accel=1.0, max_wheel_speed=0.35)
+
+
+@pytest.mark.parametrize("v0,w0,v,w", [(0.25, 0.3, 0.15, 1.06), (0.3, 0.0, 0.2, 0.7),
+                                       (0.15, 1.0, 0.05, 0.3), (0.0, 0.0, 0.3, 1.5),
+                                       (0.2, -0.5, -0.05, 0.0)])
+def test_rollouts_follow_the_wheels_ramp_to_the_command(v0, w0, v, w):
+    # with the base's wheel limits, a rollout ends where the base really gets to (within
+    # 2 mm and 0.01 rad after 0.8 s); the constant-twist arc is up to 1.5 cm off
+    from cleanbot.control.dwa import rollout_scores
+
+    costs = np.zeros((200, 200), np.uint8)
+    args = (costs, RES, -5.0, -5.0, 0.0, 0.0, 0.0, np.array([v]), np.array([w]),
+            np.array([[0.0, 0.0], [1.0, 0.0]]), 1.0, 0.0, 0.8, 0.1, 253, False,
+            1.0, 1.0, 1.0, 1.0, 1.0, 0.3)
+    want = _base_path(v0, w0, v, w, 0.8)
+    _, ends = rollout_scores(*args, 0.0, 0, v0, w0, *DRIVE.values())
+    assert math.hypot(ends[0, 0] - want.x, ends[0, 1] - want.y) < 0.002
+    assert abs(ends[0, 2] - want.theta) < 0.01
+    _, plain = rollout_scores(*args)  # no wheel limits: the commanded arc at once
+    if (v0, w0) != (v, w):
+        assert math.hypot(plain[0, 0] - want.x, plain[0, 1] - want.y) > 0.004
+
+
+def test_a_slow_sharp_turn_is_checked_on_the_path_the_robot_rolls_on():
+    # at 0.25 m/s towards a wall 6.5 cm beyond the margin, a command to crawl and turn
+    # hard looks free as a constant-twist arc, but the base needs 0.2 s to slow down and
+    # rolls on into the wall; with the wheel limits the check sees that
+    from cleanbot.control.dwa import _arc_free
+
+    costs = empty()
+    costs[:, 60:] = 254  # a wall face at x = 3.0
+    pose = Pose2D(3.0 - 0.169 - 0.065, 2.0, 0.0)
+    args = (costs, RES, 0.0, 0.0, pose.x, pose.y, pose.theta, 0.05, 1.5, 0.1, 0.1, 253,
+            False, 0.169, 0)  # 10 cm of it
+    assert _arc_free(*args)
+    assert not _arc_free(*args, 0.25, 0.0, *DRIVE.values())
+    # and turning on the spot from there: the braking path runs into the wall too
+    turn = args[:7] + (0.0, 1.5, 0.0) + args[10:]
+    assert _arc_free(*turn)
+    assert not _arc_free(*turn, 0.3, 0.0, *DRIVE.values())
+    assert _arc_free(*turn, 0.0, 0.5, *DRIVE.values())  # already turning on the spot
+
+
+def test_the_slack_next_to_a_mark_inside_the_margin_is_not_lent_to_a_wall():
+    # a pet's marks along the robot's left already reach 3.7 cm into the body (the pet has
+    # walked on); the path leans into the wall on its right. The slack the marks get (arcs
+    # may run along them) is not lent to the wall: the body keeps its full clearance
+    # from it (lending it, the robot drove 1.1 cm into the wall)
+    p = DWAParams(body_radius=0.165, footprint_margin=0.004)
+    start = Pose2D(2.0, 1.0 + 0.172, 0.0)
+    path = np.column_stack([np.linspace(2.0, 3.5, 31), np.full(31, 1.05)])
+    costs = empty()
+    costs[:20, :] = 254  # a wall face at y = 1.0
+    costs[26, 38:52] = 254  # the marks: y 1.30 .. 1.35, x 1.9 .. 2.6
+    poses = list(_drive(DWAController(p), start, Twist(0.1, 0.0), path, costs, 30))
+    assert min(q.y - 1.0 for q in poses) >= p.clearance_radius - 1e-9

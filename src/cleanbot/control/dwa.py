@@ -1,7 +1,12 @@
 """Dynamic-window trajectory rollout controller (Fox, Burgard & Thrun 1997; Nav2 DWB).
 
 Each control cycle samples body twists ``(v, w)`` reachable within one cycle under the
-acceleration limits, rolls each out as a constant-twist arc for ``sim_time`` seconds,
+acceleration limits, rolls each out for ``sim_time`` seconds — as a constant-twist arc,
+or, given the base's wheel limits (``wheel_separation``, ``wheel_accel``,
+``max_wheel_speed``; :meth:`DWAParams.from_robot` sets them), as the path the base
+really drives while its wheels ramp from their current speeds to the commanded ones and
+then hold them (a sharp change of turn rate takes two cycles, and the robot runs on
+straighter meanwhile, by up to 1.5 cm in 0.8 s: more than the clearance near a wall) —,
 rejects arcs whose swept centre line meets a lethal or inscribed cell of the local
 costmap (the costmap is inflated by the robot radius, so the centre line stands for the
 round footprint), and scores the rest with critics in the spirit of DWB:
@@ -43,6 +48,7 @@ from cleanbot.core.errors import ConfigError
 from cleanbot.core.geometry import Pose2D
 from cleanbot.core.types import Twist
 from cleanbot.maps.distance import nearest_square
+from cleanbot.robot.kinematics import limit_wheel_speeds_nb
 
 __all__ = ["DWAParams", "DWAController", "ControlResult", "rollout_scores", "footprint_clear",
            "push_clear"]
@@ -82,6 +88,12 @@ class DWAParams:
     # m: a corner the tracker cannot drive right up to (a leg, a wall in the way) is
     # turned at from this near
     corner_reach: float = 0.08
+    # the base's wheels (m between them, m/s² and m/s of rim speed): rollouts follow them
+    # from the current twist to the commanded one; 0: the commanded twist is taken as
+    # reached at once
+    wheel_separation: float = 0.0
+    wheel_accel: float = 0.0
+    max_wheel_speed: float = 0.0
 
     def __post_init__(self) -> None:
         if self.max_v <= 0 or self.max_w <= 0 or self.acc_v <= 0 or self.acc_w <= 0:
@@ -95,6 +107,8 @@ class DWAParams:
         if self.body_radius < 0 or (self.footprint_margin is not None
                                     and not math.isfinite(self.footprint_margin)):
             raise ConfigError("DWA body_radius must be >= 0 and footprint_margin finite")
+        if min(self.wheel_separation, self.wheel_accel, self.max_wheel_speed) < 0:
+            raise ConfigError("DWA wheel separation and limits must not be negative")
         if not (0 < self.corner_angle <= math.pi and self.stop_decel > 0
                 and self.corner_tolerance >= 0):
             raise ConfigError("DWA corner_angle must be in (0, pi], stop_decel > 0, "
@@ -106,6 +120,14 @@ class DWAParams:
         if self.footprint_margin is None:
             return 0.0
         return max(0.0, self.body_radius + self.footprint_margin)
+
+    @property
+    def drive(self) -> tuple[float, float, float]:
+        """``(wheel_separation, wheel_accel, max_wheel_speed)`` for the compiled rollouts
+        (all 0 when the wheel ramp is not modelled)."""
+        if min(self.wheel_separation, self.wheel_accel, self.max_wheel_speed) <= 0:
+            return 0.0, 0.0, 0.0
+        return self.wheel_separation, self.wheel_accel, self.max_wheel_speed
 
     @classmethod
     def from_robot(cls, robot, **overrides) -> DWAParams:
@@ -120,6 +142,9 @@ class DWAParams:
             max_w=robot.max_angular_speed,
             acc_v=robot.max_linear_accel,
             acc_w=robot.max_angular_accel,
+            wheel_separation=robot.wheel_separation,
+            wheel_accel=robot.wheel_accel_limit,
+            max_wheel_speed=robot.max_wheel_speed,
         )
         kw.update(overrides)
         return cls(**kw)
@@ -219,26 +244,63 @@ def _arc_step(x, y, th, v, w, dt):
             y - rr * (math.cos(th + dth) - math.cos(th)), th + dth)
 
 
+@njit(cache=True, inline="always")
+def _wheel_step(x, y, th, vl, vr, tl, tr, dt, sep, acc, vmax):
+    """``dt`` of a base whose wheels go from ``(vl, vr)`` towards ``(tl, tr)`` within its
+    limits (as :func:`~cleanbot.robot.kinematics.limit_wheel_speeds`): the pose after it,
+    on the mean wheel speeds of the step, and the wheel speeds at its end."""
+    nl, nr = limit_wheel_speeds_nb(tl, tr, vl, vr, dt, vmax, acc)
+    ml = 0.5 * (vl + nl)
+    mr = 0.5 * (vr + nr)
+    x, y, th = _arc_step(x, y, th, 0.5 * (ml + mr), (mr - ml) / sep, dt)
+    return x, y, th, nl, nr
+
+
 @njit(cache=True)
 def _arc_free(costs, res, ox, oy, x, y, th, v, w, length, sim_dt, lethal, unknown_lethal,
-              radius, sure_clear):
-    """Whether the constant-twist arc from (x, y, th) is free for ``length`` m (or, when it
-    turns on the spot, for its first step)."""
-    if abs(v) < 1e-9:
+              radius, sure_clear, v0=0.0, w0=0.0, sep=0.0, acc=0.0, vmax=0.0):
+    """Whether the arc of the twist (v, w) from (x, y, th) is free for ``length`` m (or,
+    when it turns on the spot, for its first step). With the base's wheel limits
+    (``sep``, ``acc``, ``vmax`` > 0) the arc starts at the current twist ``(v0, w0)`` and
+    ramps to (v, w) as the wheels can; a turn on the spot is then checked until the
+    robot has stopped rolling."""
+    ramp = sep > 0.0 and acc > 0.0 and vmax > 0.0
+    vl = v0 - 0.5 * w0 * sep
+    vr = v0 + 0.5 * w0 * sep
+    tl = v - 0.5 * w * sep
+    tr = v + 0.5 * w * sep
+    if ramp and max(abs(tl), abs(tr)) > vmax:  # the base scales both alike
+        k = vmax / max(abs(tl), abs(tr))
+        tl *= k
+        tr *= k
+    if abs(v) < 1e-9 and not (ramp and abs(v0) > 1e-6):
         return not _disc_hits_lethal(costs, res, ox, oy, x, y, radius)
-    steps = max(1, int(math.ceil(length / (abs(v) * sim_dt) - 1e-9)))
+    steps = 0
+    if abs(v) >= 1e-9:
+        steps = int(math.ceil(length / (abs(0.5 * (tl + tr) if ramp else v) * sim_dt) - 1e-9))
+    if ramp:  # and then the time the wheels take to get there
+        steps += 1 + int(math.ceil(max(abs(tl - vl), abs(tr - vr)) / (acc * sim_dt)))
+    steps = max(1, steps)
+    moved = 0.0
     for _s in range(steps):
-        x, y, th = _arc_step(x, y, th, v, w, sim_dt)
+        if ramp:
+            x, y, th, nl, nr = _wheel_step(x, y, th, vl, vr, tl, tr, sim_dt, sep, acc, vmax)
+            moved += abs(0.25 * (vl + vr + nl + nr)) * sim_dt
+            vl = nl
+            vr = nr
+        else:
+            x, y, th = _arc_step(x, y, th, v, w, sim_dt)
         c = _cost_at(costs, res, ox, oy, x, y)
         if c == 255:
             if unknown_lethal:
                 return False
         elif c >= lethal:
             return False
-        elif c < sure_clear:
-            continue
-        if _disc_hits_lethal(costs, res, ox, oy, x, y, radius):
+        if c >= sure_clear and _disc_hits_lethal(costs, res, ox, oy, x, y, radius):
             return False
+        if ramp and abs(vl - tl) < 1e-9 and abs(vr - tr) < 1e-9 and (
+                abs(v) < 1e-9 or moved >= length - 1e-9):
+            break
     return True
 
 
@@ -268,11 +330,19 @@ def rollout_scores(
     max_v,
     radius=0.0,
     sure_clear=0,
+    v0=0.0,
+    w0=0.0,
+    sep=0.0,
+    acc=0.0,
+    vmax=0.0,
 ):
     """Score each (v, w) pair; ``inf`` marks a colliding arc (a cost of ``lethal`` or more
     on the centre line, or — ``radius > 0`` — the body disc over a lethal cell; the disc
-    is not looked at where the centre's cost is below ``sure_clear``). Returns (scores,
-    end poses)."""
+    is not looked at where the centre's cost is below ``sure_clear``). With the base's
+    wheel limits (``sep``, ``acc``, ``vmax`` > 0) each arc starts at the current twist
+    ``(v0, w0)`` and ramps to its own as the wheels can (see :func:`_arc_free`). Returns
+    (scores, end poses)."""
+    ramp = sep > 0.0 and acc > 0.0 and vmax > 0.0
     n = vs.shape[0]
     scores = np.empty(n)
     ends = np.empty((n, 3))
@@ -284,10 +354,18 @@ def rollout_scores(
         x = x0
         y = y0
         th = th0
+        vl = v0 - 0.5 * w0 * sep
+        vr = v0 + 0.5 * w0 * sep
+        tl = v - 0.5 * w * sep
+        tr = v + 0.5 * w * sep
         worst = 0
         ok = True
         for _s in range(steps):
-            x, y, th = _arc_step(x, y, th, v, w, sim_dt)
+            if ramp:
+                x, y, th, vl, vr = _wheel_step(x, y, th, vl, vr, tl, tr, sim_dt, sep, acc,
+                                               vmax)
+            else:
+                x, y, th = _arc_step(x, y, th, v, w, sim_dt)
             c = _cost_at(costs, res, ox, oy, x, y)
             if c == 255:
                 if unknown_lethal:
@@ -433,6 +511,7 @@ class DWAController:
         local = np.ascontiguousarray(path[i0 : i0 + _points_within(path[i0:], p.score_length)])
         radius = p.clearance_radius
         ox, oy = float(origin_xy[0]), float(origin_xy[1])
+        res = float(resolution)
         if p.tracking:
             # the tracker's arc must keep the full clearance (turning on the spot is free)
             tw = self._track(pose, current, path, search)
@@ -441,14 +520,12 @@ class DWAController:
                 if abs(v) < 1e-9:
                     # a turn on the spot: while the robot still rolls, that turn must not
                     # curve its braking path into something
-                    w = self._braking_turn(pose, current, w, costs, float(resolution), ox,
-                                           oy, radius, sure_clear)
+                    w = self._braking_turn(pose, current, w, costs, res, ox, oy, radius,
+                                           sure_clear)
                     arc = _arc_points(pose, v, w, p.sim_time, p.sim_dt)
                     return ControlResult(Twist(v, w), True, arc, 1)
-                if _arc_free(
-                        costs, float(resolution), ox, oy, pose.x, pose.y, pose.theta, v, w,
-                        length, p.sim_dt, p.lethal_cost, p.unknown_is_lethal, radius,
-                        sure_clear):
+                if self._free(pose, current, v, w, length, costs, res, ox, oy, radius,
+                              sure_clear):
                     arc = _arc_points(pose, v, w, p.sim_time, p.sim_dt)
                     return ControlResult(Twist(v, w), True, arc, 1)
                 # the pursuit arc is refused (the robot is beside the path, next to a wall
@@ -456,34 +533,35 @@ class DWAController:
                 # on the spot, then straight on to the corner or the end
                 head = self._head
                 if self._corner is not None and self._corner[0] < p.corner_reach and not \
-                        _arc_free(costs, float(resolution), ox, oy, pose.x, pose.y,
-                                  pose.theta, v, 0.0, length, p.sim_dt, p.lethal_cost,
-                                  p.unknown_is_lethal, radius, sure_clear):
+                        self._free(pose, current, v, 0.0, length, costs, res, ox, oy, radius,
+                                   sure_clear):
                     head = self._corner[1]  # a few cm short of a corner: turn here
                 herr = (head - pose.theta + math.pi) % (2.0 * math.pi) - math.pi
                 if abs(herr) > 0.03:
                     w = self._clip_w(current, math.copysign(
                         min(p.max_w, max(0.2, 2.0 * abs(herr))), herr))
                     if abs(current.v) <= p.acc_v * p.control_dt + 1e-9:
-                        w = self._braking_turn(pose, current, w, costs, float(resolution),
-                                               ox, oy, radius, sure_clear)
+                        w = self._braking_turn(pose, current, w, costs, res, ox, oy, radius,
+                                               sure_clear)
                         return ControlResult(Twist(0.0, w), True,
                                              np.array([[pose.x, pose.y]]), 1)
-                elif _arc_free(costs, float(resolution), ox, oy, pose.x, pose.y, pose.theta,
-                               v, 0.0, length, p.sim_dt, p.lethal_cost, p.unknown_is_lethal,
-                               radius, sure_clear):
+                elif self._free(pose, current, v, 0.0, length, costs, res, ox, oy, radius,
+                                sure_clear):
                     arc = _arc_points(pose, v, 0.0, p.sim_time, p.sim_dt)
                     return ControlResult(Twist(v, 0.0), True, arc, 1)
         too_near = None
+        full = radius  # the clearance kept from everything not already nearer than it
         if radius > 0:
             # already nearer than that (pushed, or a new mark next to the body): arcs may
             # not come nearer still (a millimetre of slack for driving along the wall, but
             # never to within a millimetre of touching), but may move away. Where the
             # body seems to touch already (the pose estimate jumped), an arc that rolls
             # must end farther off than the robot is now: getting out comes first, for
-            # the estimate is then wrong by more than any margin
-            d0 = _lethal_distance(np.ascontiguousarray(costs), float(resolution), ox, oy,
-                                  pose.x, pose.y, radius)
+            # the estimate is then wrong by more than any margin. That slack is for the
+            # obstacles already that near only (a pet's marks next to the body must not let
+            # it graze the sofa on the other side)
+            d0 = _lethal_distance(np.ascontiguousarray(costs), res, ox, oy, pose.x, pose.y,
+                                  radius)
             if d0 < radius:
                 if d0 < p.body_radius + 2e-3:
                     too_near = d0
@@ -492,23 +570,37 @@ class DWAController:
         heading_err = math.atan2(cy - pose.y, cx - pose.x) - pose.theta
         heading_err = (heading_err + math.pi) % (2.0 * math.pi) - math.pi
         if abs(heading_err) > p.rotate_to_heading and math.hypot(cx - pose.x, cy - pose.y) > 0.05:
-            # a round robot turning on the spot sweeps nothing new: no collision check needed
+            # a round robot turning on the spot sweeps nothing new: no collision check
+            # needed, but for the braking path while it still rolls (with the wheel
+            # ramp modelled; if that is not free, the sampled arcs decide)
             w_lo, w_hi = ws.min(), ws.max()
             w = float(np.clip(math.copysign(p.max_w, heading_err) * min(1.0, abs(heading_err)),
                               w_lo, w_hi))
             v = float(np.clip(0.0, vs.min(), vs.max()))
-            return ControlResult(Twist(v, w), True, np.array([[pose.x, pose.y]]), len(vs))
+            if (abs(current.v) <= 1e-3 or radius <= 0.0 or p.drive[0] == 0.0
+                    or self._free(pose, current, 0.0, w, 0.0, costs, res, ox, oy, radius,
+                                  sure_clear)):
+                return ControlResult(Twist(v, w), True, np.array([[pose.x, pose.y]]),
+                                     len(vs))
         scores, ends = rollout_scores(
-            costs, float(resolution), float(origin_xy[0]), float(origin_xy[1]),
-            pose.x, pose.y, pose.theta, vs, ws, local, cx, cy,
+            costs, res, ox, oy, pose.x, pose.y, pose.theta, vs, ws, local, cx, cy,
             p.sim_time, p.sim_dt, p.lethal_cost, p.unknown_is_lethal,
             p.path_scale, p.carrot_scale, p.align_scale, p.obstacle_scale, p.speed_scale,
-            p.max_v, radius, int(sure_clear),
+            p.max_v, radius, int(sure_clear), float(current.v), float(current.w), *p.drive,
         )
         valid = np.isfinite(scores)
+        if radius < full and valid.any():
+            others = _without_lethal_near(costs, res, ox, oy, pose.x, pose.y, full)
+            far, _ = rollout_scores(
+                others, res, ox, oy, pose.x, pose.y, pose.theta, vs, ws, local, cx, cy,
+                p.sim_time, p.sim_dt, 254, p.unknown_is_lethal,
+                p.path_scale, p.carrot_scale, p.align_scale, p.obstacle_scale,
+                p.speed_scale, p.max_v, full, int(sure_clear), float(current.v),
+                float(current.w), *p.drive,
+            )
+            valid &= np.isfinite(far)
         if too_near is not None:
-            valid &= self._moving_away(vs, ends, valid, too_near, costs, float(resolution),
-                                       ox, oy)
+            valid &= self._moving_away(vs, ends, valid, too_near, costs, res, ox, oy)
         n_valid = int(valid.sum())
         if n_valid == 0:
             return ControlResult(Twist(0.0, 0.0), False, np.empty((0, 2)), 0)
@@ -529,6 +621,14 @@ class DWAController:
             keep[k] = d > d0 + 1e-3
         return keep
 
+    def _free(self, pose, current, v, w, length, costs, res, ox, oy, radius, sure_clear):
+        """:func:`_arc_free` for the twist (v, w) from ``pose``, ramping from ``current``
+        when the wheel limits are known."""
+        p = self.params
+        return _arc_free(costs, res, ox, oy, pose.x, pose.y, pose.theta, v, w, length,
+                         p.sim_dt, p.lethal_cost, p.unknown_is_lethal, radius, sure_clear,
+                         float(current.v), float(current.w), *p.drive)
+
     def _braking_turn(self, pose, current, w, costs, res, ox, oy, radius, sure_clear):
         """``w`` if braking from ``current.v`` while turning at it stays free, else the
         first of the current turn rate and no turn that does (``w`` if none)."""
@@ -538,10 +638,14 @@ class DWAController:
             return w
         brake = v * v / (2.0 * p.acc_v) + v * p.control_dt
         for cand in (w, self._clip_w(current, current.w), self._clip_w(current, 0.0)):
-            # the braking path is about that of rolling on at half the speed
-            if _arc_free(costs, res, ox, oy, pose.x, pose.y, pose.theta, 0.5 * v,
-                         0.5 * cand, brake, p.sim_dt, p.lethal_cost, p.unknown_is_lethal,
-                         radius, sure_clear):
+            if p.drive[0] > 0.0:  # the braking path as the wheels drive it
+                free = self._free(pose, current, 0.0, cand, 0.0, costs, res, ox, oy, radius,
+                                  sure_clear)
+            else:  # about that of rolling on at half the speed
+                free = _arc_free(costs, res, ox, oy, pose.x, pose.y, pose.theta, 0.5 * v,
+                                 0.5 * cand, brake, p.sim_dt, p.lethal_cost,
+                                 p.unknown_is_lethal, radius, sure_clear)
+            if free:
                 return cand
         return w
 
@@ -571,7 +675,11 @@ class DWAController:
             w = math.copysign(min(p.max_w, max(0.3, 2.0 * abs(alpha))), alpha)
             return 0.0, self._clip_w(current, w), 0.0
         kappa = 2.0 * math.sin(alpha) / max(ld, 1e-6)
-        v = min(p.max_v, math.sqrt(2.0 * p.stop_decel * max(d_stop - 0.005, 0.0)))
+        # brake to stop 5 mm short of the corner or the end — and, in the last centimetre,
+        # no faster than covers what is left in one control period (the braking curve
+        # alone would overshoot there by a few millimetres)
+        left = max(d_stop - 0.005, 0.0)
+        v = min(p.max_v, math.sqrt(2.0 * p.stop_decel * left), left / p.control_dt)
         v *= max(0.0, math.cos(alpha))
         if abs(kappa) > 1e-9:
             v = min(v, p.max_w / abs(kappa), math.sqrt(0.5 / abs(kappa)))
@@ -700,6 +808,27 @@ def _track_geometry(path, m, x, y, corner_angle, corner_tolerance, lookahead):
         cx = px[i] + (lookahead - acc) * sx[i] / sl[i]
         cy = py[i] + (lookahead - acc) * sy[i] / sl[i]
     return True, head[s0], at_corner, d_stop, corner_head, cx, cy
+
+
+def _without_lethal_near(costs: np.ndarray, res: float, ox: float, oy: float, x: float,
+                         y: float, radius: float) -> np.ndarray:
+    """A copy of ``costs`` without the lethal cells whose squares lie within ``radius`` of
+    (x, y) (their cost set to 0: free)."""
+    out = np.array(costs, copy=True)
+    h, w = out.shape
+    fc, fr = (x - ox) / res, (y - oy) / res
+    k = int(math.ceil(radius / res)) + 1
+    r0, r1 = max(0, int(math.floor(fr)) - k), min(h, int(math.floor(fr)) + k + 1)
+    c0, c1 = max(0, int(math.floor(fc)) - k), min(w, int(math.floor(fc)) + k + 1)
+    if r0 >= r1 or c0 >= c1:
+        return out
+    rs, cs = np.arange(r0, r1, dtype=float), np.arange(c0, c1, dtype=float)
+    dy = np.maximum(np.maximum(rs - fr, fr - (rs + 1.0)), 0.0)
+    dx = np.maximum(np.maximum(cs - fc, fc - (cs + 1.0)), 0.0)
+    near = dy[:, None] ** 2 + dx[None, :] ** 2 < (radius / res) ** 2
+    win = out[r0:r1, c0:c1]
+    win[near & (win == 254)] = 0
+    return out
 
 
 def _points_within(path: np.ndarray, length: float) -> int:
