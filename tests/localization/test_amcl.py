@@ -231,3 +231,33 @@ def test_kidnapped_robot_is_found_again(home):
     jumped = (t > run.kidnap_times[0]) & (t < run.kidnap_times[0] + 0.5)
     assert pos[jumped].max() > 0.5  # the robot was really carried away
     assert pos[t > 25.0].max() < 0.1
+
+
+def test_while_re_localizing_the_estimate_stays_with_the_pose_it_had():
+    # a kidnap check is running: a look-alike place leads the hypotheses but does not
+    # dominate yet. The estimate follows the hypothesis that continues the pose the filter
+    # had (moved on by the odometry); once that hypothesis is pruned, the leader
+    g = _box_map()
+    amcl = Amcl(g, rng=np.random.default_rng(0))
+    held = Pose2D(1.6, 2.6, 0.0)
+    amcl._enter_global(held)
+    amcl._held_m2o = held @ Pose2D().inverse()  # entered at odom = origin
+    odom = Pose2D(0.3, 0.0, 0.0)  # driven 0.3 m since
+    amcl.hypotheses.add(np.array([[1.92, 2.61, 0.02], [3.6, 3.3, 0.0]]), np.array([0.0, 2.0]))
+    scan = _box_scan(g, Pose2D(1.9, 2.6, 0.0))
+    from cleanbot.localization.sensor_models import scan_endpoints
+
+    pts = scan_endpoints(scan, Pose2D())
+    est = amcl._global_estimate(pts, odom, 1.0)
+    assert est.status != "localized"
+    assert est.pose.distance_to(Pose2D(1.92, 2.61, 0.02)) < 1e-9
+    assert est.map_to_odom.distance_to(Pose2D(1.92, 2.61, 0.02) @ odom.inverse()) < 1e-9
+    amcl.hypotheses.poses = amcl.hypotheses.poses[1:]  # pruned
+    amcl.hypotheses.scores = amcl.hypotheses.scores[1:]
+    amcl.hypotheses.ages = amcl.hypotheses.ages[1:]
+    est = amcl._global_estimate(pts, odom, 1.2)
+    assert est.pose.distance_to(Pose2D(3.6, 3.3, 0.0)) < 1e-9
+    # a fresh global localization holds nothing: the leader from the start
+    amcl.global_localization()
+    amcl.hypotheses.add(np.array([[1.92, 2.61, 0.02], [3.6, 3.3, 0.0]]), np.array([0.0, 2.0]))
+    assert amcl._global_estimate(pts, odom, 1.4).pose.distance_to(Pose2D(3.6, 3.3, 0.0)) < 1e-9

@@ -85,7 +85,10 @@ pose it had as one hypothesis with a head start of ``relocalize_bonus``, when
   kidnapping).
 
 So a kidnapped robot is found by the place proposals, and a recovery that lands on a
-look-alike place is checked before it is reported.
+look-alike place is checked before it is reported. While the check runs, the estimate
+stays with the hypothesis that continues the pose the filter had, until that one is
+pruned or another dominates: in a long corridor a look-alike place may lead for a few
+scans, and driving on it meanwhile loses the robot for real.
 
 **Status rule** (:class:`LocalizationEstimate`). In global mode the status is ``"lost"``
 when the best hypothesis fits worse than ``fit_lost`` and ``"uncertain"`` otherwise —
@@ -444,6 +447,7 @@ class Amcl:
         self._window_from = 0  # first update serial the hypotheses may be scored on
         self._last_search = -(10**9)
         self._incumbent: np.ndarray | None = None
+        self._held_m2o: Pose2D | None = None
         self._global_updates = 0
         self._bad_streak = 0
         self._bad_from = 0
@@ -522,6 +526,7 @@ class Amcl:
         self._anchor = self._last_m2o = None
         self.hypotheses.clear()
         self._incumbent = None if incumbent is None else incumbent.as_array()
+        self._held_m2o = None  # map→odom of the hypothesis reported (see _global_estimate)
         self._window_from = self.n_updates + 1 if window_from is None else int(window_from)
         self._last_search = -(10**9)
         self._global_updates = 0
@@ -647,6 +652,7 @@ class Amcl:
             # suspected kidnapping: the place proposals compete with the pose we had
             self.n_relocalizations += 1
             self._enter_global(trigger[0], trigger[1])
+            self._held_m2o = trigger[0] @ odom.inverse()
             self._force_update = False
             est = self._global_update(points, beams, odom, float(stamp))
             self._estimate = est
@@ -847,12 +853,26 @@ class Amcl:
 
     def _global_estimate(self, points: np.ndarray, odom: Pose2D,
                          stamp: float) -> LocalizationEstimate:
-        """The estimate while hypotheses compete: the best one, never ``"localized"``."""
+        """The estimate while hypotheses compete, never ``"localized"``: the best one —
+        but while re-localizing from tracking, the one that continues the pose the
+        filter had, for as long as that hypothesis lives (within ``jump_xy`` /
+        ``jump_yaw``), so that a look-alike place leading for a few scans does not move
+        the robot's estimate before it dominates."""
         p = self.params
         hy = self.hypotheses
         if len(hy):
             w = hy.posterior()
             lead = hy.leader()
+            if self._held_m2o is not None:
+                want = (self._held_m2o @ odom).as_array()
+                near = ((np.hypot(hy.poses[:, 0] - want[0], hy.poses[:, 1] - want[1])
+                         <= p.jump_xy)
+                        & (np.abs(wrap_angle(hy.poses[:, 2] - want[2])) <= p.jump_yaw))
+                if near.any():
+                    lead = int(np.flatnonzero(near)[np.argmax(hy.scores[near])])
+                    self._held_m2o = Pose2D(*hy.poses[lead]) @ odom.inverse()
+                else:
+                    self._held_m2o = None  # that hypothesis was pruned: the best one now
             pose = Pose2D(*hy.poses[lead])
             d = hy.poses - hy.poses[lead][None, :]
             d[:, 2] = wrap_angle(d[:, 2])
