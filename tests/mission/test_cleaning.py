@@ -3,6 +3,8 @@
 from types import SimpleNamespace
 
 import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from cleanbot.core.geometry import Pose2D
 from cleanbot.coverage.tracker import CoverageTracker
@@ -107,3 +109,35 @@ def test_a_second_try_with_nothing_reachable_left_is_a_room_done():
                     leftover=leftover)
         assert res.succeeded == leftover
         assert (res.error is None) == leftover
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 2**31 - 1))
+def test_the_guarded_map_only_grows_obstacles_into_free_space_next_to_them(seed):
+    from scipy import ndimage
+
+    from cleanbot.mission.cleaning import guarded_map
+
+    rng = np.random.default_rng(seed)
+    data = rng.choice(np.array([0, 100, -1], np.int8), size=(24, 30), p=[0.8, 0.15, 0.05])
+    grid = OccupancyGrid(data, 0.05)
+    out = guarded_map(grid, small_area=float(rng.uniform(0.0, 0.05)))
+    before, after = grid.occupied_mask(), out.occupied_mask()
+    assert (after >= before).all()  # nothing removed
+    added = after & ~before
+    assert (grid.free_mask() | ~added).all()  # only free cells become obstacles
+    assert (~added | ndimage.binary_dilation(before, structure=np.ones((3, 3), bool))).all()
+    assert ((out.data == grid.data) | added).all()  # unknown cells stay unknown
+
+
+def test_the_guarded_map_leaves_the_middle_of_a_long_wall_alone():
+    from cleanbot.mission.cleaning import guarded_map
+
+    data = np.zeros((20, 70), np.int8)
+    data[8:10, 2:68] = 100  # a wall 10 cm thick and 3.3 m long (0.33 m², not small)
+    data[15, 35] = 100  # a leg
+    out = guarded_map(OccupancyGrid(data, 0.05))
+    grown = (out.data == 100) & (data != 100)
+    assert not grown[6:12, 4:66].any()  # along the wall: nothing
+    assert grown[14:17, 34:37].sum() == 8  # the leg, one cell all round
+    assert grown[6:12, 0:4].any() and grown[6:12, 66:70].any()  # both wall ends

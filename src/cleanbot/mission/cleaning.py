@@ -12,7 +12,7 @@ import numpy as np
 from cleanbot.core.errors import CleanbotError
 
 __all__ = ["RoomResult", "CleaningHead", "zone_coverage", "true_floor_coverage", "clean_rooms",
-           "open_spot", "still_to_clean", "cleaning_navigator"]
+           "open_spot", "still_to_clean", "cleaning_navigator", "guarded_map"]
 
 
 class CleaningHead:
@@ -119,7 +119,7 @@ def clean_rooms(nav, grid, robot, rooms: Sequence[tuple[str, np.ndarray]], *, cl
                 on_plan: Callable | None = None, head: CleaningHead | None = None,
                 params=None, retry: bool = True,
                 on_retry: Callable[[RoomResult], None] | None = None,
-                tracker=None, aim: bool = True) -> list[RoomResult]:
+                tracker=None, aim: bool = True, plan_grid=None) -> list[RoomResult]:
     """Clean ``rooms`` (name, map mask) in the given order with ``nav``.
 
     ``cleaned`` is the map-sized mask of cells already clean (updated by whoever tracks the
@@ -129,6 +129,8 @@ def clean_rooms(nav, grid, robot, rooms: Sequence[tuple[str, np.ndarray]], *, cl
     room's plan before it is driven, ``on_room(result)`` after each room. With a ``head``,
     the brushes are off on the way to each room's first lane and on along its route.
     ``params`` are the planner's :class:`~cleanbot.coverage.planner.CoverageParams`.
+    ``plan_grid`` is the map the routes are planned on, if not ``grid`` (the cleaning
+    navigator's :func:`guarded_map`); coverage is always measured on ``grid``.
     ``tracker`` is the map-sized :class:`~cleanbot.coverage.tracker.CoverageTracker` that
     fills ``cleaned``, if any: with it, the stretches of each room's route left unclean
     are driven again (the mop-up of :func:`~cleanbot.mission.coverage_execution.execute_plan`),
@@ -147,7 +149,7 @@ def clean_rooms(nav, grid, robot, rooms: Sequence[tuple[str, np.ndarray]], *, cl
     for name, mask in rooms:
         res = RoomResult(name=name, coverage=0.0, succeeded=False)
         _clean_room(nav, grid, robot, res, mask, cleaned, keepout, on_plan, head, params,
-                    tracker, aim)
+                    tracker, aim, plan_grid=plan_grid)
         results.append(res)
         if on_room is not None:
             on_room(res)
@@ -162,7 +164,7 @@ def clean_rooms(nav, grid, robot, rooms: Sequence[tuple[str, np.ndarray]], *, cl
             continue
         again = RoomResult(name=res.name, coverage=0.0, succeeded=False)
         _clean_room(nav, grid, robot, again, masks[res.name], cleaned, keepout, on_plan,
-                    head, params, tracker, aim, leftover=True)
+                    head, params, tracker, aim, leftover=True, plan_grid=plan_grid)
         res.reasons += ["retry"] + again.reasons + ([again.error] if again.error else [])
         res.distance += again.distance
         res.coverage = again.coverage
@@ -175,7 +177,8 @@ def clean_rooms(nav, grid, robot, rooms: Sequence[tuple[str, np.ndarray]], *, cl
 
 
 def _clean_room(nav, grid, robot, res: RoomResult, mask, cleaned, keepout, on_plan, head,
-                params, tracker=None, aim: bool = True, leftover: bool = False) -> None:
+                params, tracker=None, aim: bool = True, leftover: bool = False,
+                plan_grid=None) -> None:
     """Plan ``mask`` minus what is ``cleaned`` (:func:`still_to_clean`), drive it, and
     fill in ``res``. With ``leftover`` (a second try), a rest of which nothing is floor
     the robot can reach is a room done, not a failure."""
@@ -189,7 +192,8 @@ def _clean_room(nav, grid, robot, res: RoomResult, mask, cleaned, keepout, on_pl
     try:
         start = nav.pose if nav.pose is not None else None
         todo = still_to_clean(mask, cleaned, robot.cleaning_width / grid.resolution)
-        plan = plan_coverage(grid, todo, robot, start=start, keepout=keepout, params=params)
+        plan = plan_coverage(grid if plan_grid is None else plan_grid, todo, robot,
+                             start=start, keepout=keepout, params=params)
     except CoverageError as e:
         if leftover:
             res.succeeded = True  # what is still dirty lies where the body cannot go
@@ -224,8 +228,11 @@ def cleaning_navigator(robot_io, grid, robot, *, keepout=(), pose_source=None,
     localizer's estimate (``pose_source``), what is left of its error has to fit in it
     too. With ``align_walls`` the estimate is first corrected on the walls the lidar sees,
     heading and position on the whole room's, then position on those next to the robot
-    (:class:`~cleanbot.mission.pose_sources.WallAlignedPose`), which takes most of that
-    error out.
+    (:class:`~cleanbot.mission.pose_sources.WallAlignedPose`), which leaves a few
+    millimetres next to long walls; the navigator then drives on :func:`guarded_map`
+    (``nav.grid``: plan the rooms on it too), which keeps it a cell farther from what a
+    SLAM map draws least surely — small obstacles and the ends of walls — while the
+    alignment uses the map itself.
     """
     from dataclasses import replace
 
@@ -237,16 +244,67 @@ def cleaning_navigator(robot_io, grid, robot, *, keepout=(), pose_source=None,
     )
     from cleanbot.mission.pose_sources import WallAlignedPose
 
+    drive_grid = grid
     if pose_source is not None and align_walls:
         pose_source = WallAlignedPose(pose_source, grid, robot)
+        drive_grid = guarded_map(grid)
     if margin is None:
-        margin = 0.004 if pose_source is None else 0.016 if align_walls else 0.025
+        margin = 0.004 if pose_source is None else 0.006 if align_walls else 0.025
     res = grid.resolution
     nav = coverage_navigator(
-        robot_io, grid, robot, keepout=keepout, pose_source=pose_source,
-        params=coverage_navigator_params(robot, res, footprint_margin=margin),
+        robot_io, drive_grid, robot, keepout=keepout, pose_source=pose_source,
+        params=coverage_navigator_params(robot, res, footprint_margin=margin, max_recoveries=3),
         dwa=coverage_dwa_params(robot, res, footprint_margin=margin),
     )
     defaults = CoverageParams()
     params = replace(defaults, clearance_margin=max(defaults.clearance_margin, margin + 0.004))
     return nav, params
+
+
+def guarded_map(grid, *, small_area: float = 0.25):
+    """``grid`` with its least sure obstacles grown by one cell into free space.
+
+    A SLAM map places a long wall to the millimetre where the lidar sees it (and a pose
+    aligned on it is as good), but a table leg seen from a few sides, a small table or
+    the end of a wall (a door jamb) may sit a cell off. Grown are the obstacles of at
+    most ``small_area`` m² (8-connected occupied cells) and the convex ends and corners
+    of larger ones: occupied cells with five or more free cells among their eight
+    neighbours and at most two occupied side neighbours, not on opposite sides (the
+    middle of a wall one cell thick is not an end).
+
+    >>> from cleanbot.maps.grid import OccupancyGrid
+    >>> d = np.zeros((7, 9), np.int8); d[3, 2] = 100        # a leg
+    >>> d[1:6, 6] = 100                                     # a thin wall: its two ends
+    >>> g = guarded_map(OccupancyGrid(d, 0.05), small_area=0.01)
+    >>> (g.data == 100).astype(int)
+    array([[0, 0, 0, 0, 0, 1, 1, 1, 0],
+           [0, 0, 0, 0, 0, 1, 1, 1, 0],
+           [0, 1, 1, 1, 0, 1, 1, 1, 0],
+           [0, 1, 1, 1, 0, 0, 1, 0, 0],
+           [0, 1, 1, 1, 0, 1, 1, 1, 0],
+           [0, 0, 0, 0, 0, 1, 1, 1, 0],
+           [0, 0, 0, 0, 0, 1, 1, 1, 0]])
+    """
+    from scipy import ndimage
+
+    from cleanbot.maps.grid import OccupancyGrid
+
+    occ = grid.occupied_mask()
+    free = grid.free_mask()
+    if not occ.any():
+        return grid
+    ring = np.ones((3, 3), bool)
+    labels, n = ndimage.label(occ, structure=ring)
+    sizes = np.bincount(labels.ravel())[1:] * grid.resolution**2
+    small = np.isin(labels, np.flatnonzero(sizes <= small_area) + 1)
+    free_near = ndimage.convolve(free.astype(np.int32), ring.astype(np.int32), mode="constant")
+    o = np.pad(occ, 1)
+    north, south = o[2:, 1:-1], o[:-2, 1:-1]
+    east, west = o[1:-1, 2:], o[1:-1, :-2]
+    sides = north.astype(int) + south + east + west
+    end = occ & (free_near >= 5) & (sides <= 2) & ~(north & south) & ~(east & west)
+    seeds = small | end
+    add = ndimage.binary_dilation(seeds, structure=ring) & free
+    data = grid.data.copy()
+    data[add] = 100
+    return OccupancyGrid(data, grid.resolution, grid.origin)

@@ -496,7 +496,8 @@ class MissionExecutive:
         results = clean_rooms(nav, self.grid, self.robot, rooms, cleaned=tracker.cleaned,
                               keepout=self._keepout(), on_room=on_room, on_plan=on_plan,
                               head=head, params=cparams, on_retry=on_retry, tracker=tracker,
-                              aim=False)  # on AMCL's estimate and the SLAM map
+                              aim=False,  # on AMCL's estimate and the SLAM map
+                              plan_grid=nav.grid)
         s.flags["room"] = False
         if self.sim.done:
             return "failed"

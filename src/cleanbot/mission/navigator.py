@@ -216,6 +216,11 @@ class Navigator:
             self.local_costmap.update(self.pose)
 
     @property
+    def grid(self):
+        """The map both costmaps are built on."""
+        return self._grid
+
+    @property
     def keepout_zones(self) -> list:
         """The keepout zones in force: those given, and the drop-offs and bumps marked
         since (:class:`~cleanbot.maps.layers.keepout.KeepoutZone`)."""
