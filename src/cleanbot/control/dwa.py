@@ -559,7 +559,8 @@ class DWAController:
             # must end farther off than the robot is now: getting out comes first, for
             # the estimate is then wrong by more than any margin. That slack is for the
             # obstacles already that near only (a pet's marks next to the body must not let
-            # it graze the sofa on the other side)
+            # it graze the sofa on the other side): the others are checked with the full
+            # clearance on a copy of the costmap without the near ones
             d0 = _lethal_distance(np.ascontiguousarray(costs), res, ox, oy, pose.x, pose.y,
                                   radius)
             if d0 < radius:
@@ -590,7 +591,8 @@ class DWAController:
         )
         valid = np.isfinite(scores)
         if radius < full and valid.any():
-            others = _without_lethal_near(costs, res, ox, oy, pose.x, pose.y, full)
+            others = _without_obstacles_near(costs, res, ox, oy, pose.x, pose.y, full,
+                                             full + p.max_v * p.sim_time)
             far, _ = rollout_scores(
                 others, res, ox, oy, pose.x, pose.y, pose.theta, vs, ws, local, cx, cy,
                 p.sim_time, p.sim_dt, 254, p.unknown_is_lethal,
@@ -810,24 +812,30 @@ def _track_geometry(path, m, x, y, corner_angle, corner_tolerance, lookahead):
     return True, head[s0], at_corner, d_stop, corner_head, cx, cy
 
 
-def _without_lethal_near(costs: np.ndarray, res: float, ox: float, oy: float, x: float,
-                         y: float, radius: float) -> np.ndarray:
-    """A copy of ``costs`` without the lethal cells whose squares lie within ``radius`` of
-    (x, y) (their cost set to 0: free)."""
+def _without_obstacles_near(costs: np.ndarray, res: float, ox: float, oy: float, x: float,
+                            y: float, radius: float, reach: float) -> np.ndarray:
+    """A copy of ``costs`` without the obstacles that come within ``radius`` of (x, y):
+    the 8-connected groups of lethal cells, within ``reach`` of it, one of whose squares
+    lies that near (their cost set to 0: free)."""
+    from scipy import ndimage
+
     out = np.array(costs, copy=True)
     h, w = out.shape
     fc, fr = (x - ox) / res, (y - oy) / res
-    k = int(math.ceil(radius / res)) + 1
+    k = int(math.ceil(reach / res)) + 1
     r0, r1 = max(0, int(math.floor(fr)) - k), min(h, int(math.floor(fr)) + k + 1)
     c0, c1 = max(0, int(math.floor(fc)) - k), min(w, int(math.floor(fc)) + k + 1)
     if r0 >= r1 or c0 >= c1:
+        return out
+    win = out[r0:r1, c0:c1]
+    labels, n = ndimage.label(win == 254, structure=np.ones((3, 3), bool))
+    if n == 0:
         return out
     rs, cs = np.arange(r0, r1, dtype=float), np.arange(c0, c1, dtype=float)
     dy = np.maximum(np.maximum(rs - fr, fr - (rs + 1.0)), 0.0)
     dx = np.maximum(np.maximum(cs - fc, fc - (cs + 1.0)), 0.0)
     near = dy[:, None] ** 2 + dx[None, :] ** 2 < (radius / res) ** 2
-    win = out[r0:r1, c0:c1]
-    win[near & (win == 254)] = 0
+    win[np.isin(labels, np.unique(labels[near & (labels > 0)]))] = 0
     return out
 
 
