@@ -141,3 +141,23 @@ def test_the_guarded_map_leaves_the_middle_of_a_long_wall_alone():
     assert not grown[6:12, 4:66].any()  # along the wall: nothing
     assert grown[14:17, 34:37].sum() == 8  # the leg, one cell all round
     assert grown[6:12, 0:4].any() and grown[6:12, 66:70].any()  # both wall ends
+
+
+def test_the_cleaning_navigator_keeps_one_margin_on_the_estimate_and_more_in_the_plan_on_truth():
+    # on the wall-aligned estimate, the controller, the blockage checks and the room plans
+    # all keep the same margin from the walls (the robot runs a little beyond it, and the
+    # first ring of cells along a wall is cleaned only from under a centimetre away); on
+    # the true pose the plan keeps a few millimetres more than the controller
+    from cleanbot.mission.cleaning import cleaning_navigator, guarded_map
+
+    grid, _ = _two_rooms()
+    grid.data[20, 60] = 100  # a leg: the guarded map grows it
+    io = SimpleNamespace()
+    nav, params = cleaning_navigator(io, grid, ROBOT, pose_source=SimpleNamespace())
+    assert nav.controller.params.footprint_margin == params.clearance_margin == 0.006
+    assert nav.params.footprint_margin == 0.006
+    assert np.array_equal(nav.grid.data, guarded_map(grid).data)
+    nav, params = cleaning_navigator(io, grid, ROBOT)
+    assert nav.controller.params.footprint_margin == 0.004
+    assert params.clearance_margin == 0.008
+    assert nav.grid is grid

@@ -554,19 +554,21 @@ class DWAController:
         if radius > 0:
             # already nearer than that (pushed, or a new mark next to the body): arcs may
             # not come nearer still (a millimetre of slack for driving along the wall, but
-            # never to within a millimetre of touching), but may move away. Where the
-            # body seems to touch already (the pose estimate jumped), an arc that rolls
-            # must end farther off than the robot is now: getting out comes first, for
-            # the estimate is then wrong by more than any margin. That slack is for the
+            # never to within half the margin: a millimetre a cycle would add up to
+            # touching), but may move away. Where the body is within half the margin
+            # (seems to touch, the pose estimate jumped), an arc that rolls must end
+            # farther off than the robot is now: getting out comes first, for the
+            # estimate is then wrong by more than that. That slack is for the
             # obstacles already that near only (a pet's marks next to the body must not let
             # it graze the sofa on the other side): the others are checked with the full
             # clearance on a copy of the costmap without the near ones
             d0 = _lethal_distance(np.ascontiguousarray(costs), res, ox, oy, pose.x, pose.y,
                                   radius)
             if d0 < radius:
-                if d0 < p.body_radius + 2e-3:
+                floor = p.body_radius + max(1e-3, 0.5 * (radius - p.body_radius))
+                if d0 < floor + 1e-3:
                     too_near = d0
-                radius = max(d0 - 1e-3, min(d0, p.body_radius + 1e-3), 0.0)
+                radius = max(d0 - 1e-3, min(d0, floor), 0.0)
         vs, ws = self.window(current)
         heading_err = math.atan2(cy - pose.y, cx - pose.x) - pose.theta
         heading_err = (heading_err + math.pi) % (2.0 * math.pi) - math.pi

@@ -257,8 +257,15 @@ def cleaning_navigator(robot_io, grid, robot, *, keepout=(), pose_source=None,
         dwa=coverage_dwa_params(robot, res, footprint_margin=margin),
     )
     defaults = CoverageParams()
-    params = replace(defaults, clearance_margin=max(defaults.clearance_margin, margin + 0.004))
-    return nav, params
+    if drive_grid is grid:
+        plan_margin = max(defaults.clearance_margin, margin + 0.004)
+    else:
+        # on the wall-aligned estimate the plan keeps just the margin, and the robot runs
+        # about 2 mm beyond it: the first ring of cells along a wall (centres 2.5 cm from
+        # it, 1 cm beyond the strip of a body touching it) is only cleaned from less than
+        # a centimetre away. 4 mm more for the tracker left that ring half dirty
+        plan_margin = margin
+    return nav, replace(defaults, clearance_margin=plan_margin)
 
 
 def guarded_map(grid, *, small_area: float = 0.25):

@@ -504,13 +504,16 @@ class MissionExecutive:
         return "ok" if all(r.succeeded for r in results) else "partial"
 
     def _step_return(self) -> str:
-        from cleanbot.mission.navigator import Navigator
+        from cleanbot.mission.navigator import Navigator, NavigatorParams
 
         s = self.state
         # the way home is an ordinary trip: not the cleaning navigator's tight clearances
-        # and short patience with people in the way (the drop-offs found are kept)
+        # and short patience with people in the way (the drop-offs found are kept). The
+        # map's own walls seen again are not marked: the robot may start a centimetre
+        # from one, and a mark a cell in front of it would close it in
         nav = Navigator(self.io, self.grid, self.robot, pose_source=self._pose_source,
-                        keepout=self._keepout())
+                        keepout=self._keepout(),
+                        params=NavigatorParams(ignore_static_hits=1.5 * self.grid.resolution))
         home = Pose2D(*s.start_pose)
         res = nav.navigate_to(home)
         if not res.succeeded:
