@@ -245,7 +245,8 @@ def cleaning_navigator(robot_io, grid, robot, *, keepout=(), pose_source=None,
     from cleanbot.mission.pose_sources import WallAlignedPose
 
     drive_grid = grid
-    if pose_source is not None and align_walls:
+    aligned = pose_source is not None and align_walls
+    if aligned:
         pose_source = WallAlignedPose(pose_source, grid, robot)
         drive_grid = guarded_map(grid)
     if margin is None:
@@ -257,7 +258,7 @@ def cleaning_navigator(robot_io, grid, robot, *, keepout=(), pose_source=None,
         dwa=coverage_dwa_params(robot, res, footprint_margin=margin),
     )
     defaults = CoverageParams()
-    if drive_grid is grid:
+    if not aligned:
         plan_margin = max(defaults.clearance_margin, margin + 0.004)
     else:
         # on the wall-aligned estimate the plan keeps just the margin, and the robot runs
