@@ -513,7 +513,8 @@ class DWAController:
         ox, oy = float(origin_xy[0]), float(origin_xy[1])
         res = float(resolution)
         if p.tracking:
-            # the tracker's arc must keep the full clearance (turning on the spot is free)
+            # the tracker's arc must keep the full clearance (turning on the spot is free
+            # once the robot has stopped rolling)
             tw = self._track(pose, current, path, search)
             if tw is not None:
                 v, w, length = tw
