@@ -185,8 +185,8 @@ def _align_pose(occ, res, ox, oy, px, py, cx, cy, inliers, prior, iterations):
             tx += step[0]
             ty += step[1]
             th += step[2]
-            if step[0] * step[0] + step[1] * step[1] < 1e-10 and abs(step[2]) < 1e-6:
-                break
+            if step[0] * step[0] + step[1] * step[1] < 1e-8 and abs(step[2]) < 1e-4:
+                break  # settled to a tenth of a millimetre
     return tx, ty, th, used
 
 
