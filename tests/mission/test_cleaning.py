@@ -154,8 +154,8 @@ def test_the_cleaning_navigator_keeps_one_margin_on_the_estimate_and_more_in_the
     grid.data[20, 60] = 100  # a leg: the guarded map grows it
     io = SimpleNamespace()
     nav, params = cleaning_navigator(io, grid, ROBOT, pose_source=SimpleNamespace())
-    assert nav.controller.params.footprint_margin == params.clearance_margin == 0.006
-    assert nav.params.footprint_margin == 0.006
+    assert nav.controller.params.footprint_margin == params.clearance_margin == 0.005
+    assert nav.params.footprint_margin == 0.005
     assert np.array_equal(nav.grid.data, guarded_map(grid).data)
     nav, params = cleaning_navigator(io, grid, ROBOT)
     assert nav.controller.params.footprint_margin == 0.004

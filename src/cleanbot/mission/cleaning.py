@@ -250,7 +250,7 @@ def cleaning_navigator(robot_io, grid, robot, *, keepout=(), pose_source=None,
         pose_source = WallAlignedPose(pose_source, grid, robot)
         drive_grid = guarded_map(grid)
     if margin is None:
-        margin = 0.004 if pose_source is None else 0.006 if align_walls else 0.025
+        margin = 0.004 if pose_source is None else 0.005 if align_walls else 0.025
     res = grid.resolution
     nav = coverage_navigator(
         robot_io, drive_grid, robot, keepout=keepout, pose_source=pose_source,
