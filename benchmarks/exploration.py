@@ -6,8 +6,11 @@ same world with the same seeds, online (SLAM pose and map, navigator, cliff sens
 Figures: ``worlds``, ``explored_fraction_min`` (mapped free area / ground-truth free area
 reachable from the start, worst world), ``map_agreement_min``,
 ``distance_ratio_vs_baseline`` (our driven distance / the baseline's, median over runs),
-``collisions``, ``falls``, ``sim_minutes_median``, ``wall_s_median``, ``home_sim_minutes``.
-Prints one JSON line at the end.
+``collisions``, ``falls``, ``sim_minutes_median``, ``wall_s_median``, ``home_sim_minutes``,
+``cut_short`` (our runs stopped by the time limit before exploration ended). A run may take
+``--time-limit`` simulated seconds or ``--time-per-m2`` per m² of the world's free area,
+whichever is more: a large floor takes longer to explore, and a run cut short measures
+nothing about how well it would have ended. Prints one JSON line at the end.
 """
 
 from __future__ import annotations
@@ -23,7 +26,9 @@ from cleanbot.sim.world import load_world
 
 
 def worlds(maps: Path | None, max_area: float):
-    yield "home", load_world("home")
+    """(name, world, free area in m²) for the home world and each plan of ``maps``."""
+    home = load_world("home")
+    yield "home", home, home.free_area_m2(0.05)
     if maps is None:
         return
     for png in sorted(maps.glob("*_furnitures.png")):
@@ -32,7 +37,7 @@ def worlds(maps: Path | None, max_area: float):
         if area > max_area:
             print(f"skip {png.name}: {area:.0f} m² > {max_area:.0f}", file=sys.stderr)
             continue
-        yield png.stem.replace("_furnitures", ""), w
+        yield png.stem.replace("_furnitures", ""), w, area
 
 
 def main(argv=None) -> int:
@@ -40,18 +45,24 @@ def main(argv=None) -> int:
     ap.add_argument("--maps", type=Path, default=None, help="folder of ipa-style PNG maps")
     ap.add_argument("--max-area", type=float, default=600.0)
     ap.add_argument("--seeds", type=int, default=1)
-    ap.add_argument("--time-limit", type=float, default=1800.0, help="simulated s per run")
+    ap.add_argument("--time-limit", type=float, default=1800.0,
+                    help="simulated s a run may take at least")
+    ap.add_argument("--time-per-m2", type=float, default=8.0,
+                    help="simulated s a run may take per m² of free area, if more")
     args = ap.parse_args(argv)
     per = {}
     ratios, minutes, walls = [], [], []
     falls = collisions = 0
     explored, agreement = [], []
-    for name, w in worlds(args.maps, args.max_area):
+    cut_short = 0
+    for name, w, area in worlds(args.maps, args.max_area):
+        limit = max(args.time_limit, args.time_per_m2 * area)
         for seed in range(args.seeds):
             runs = {}
             for sel in ("ours", "explore_lite"):
-                res, fig = run_exploration(w, seed=seed, selector=sel, time_limit=args.time_limit)
-                runs[sel] = {"reason": res.reason, "distance_m": round(res.distance, 2),
+                res, fig = run_exploration(w, seed=seed, selector=sel, time_limit=limit)
+                runs[sel] = {"reason": res.reason, "time_limit_s": round(limit),
+                             "distance_m": round(res.distance, 2),
                              "sim_min": round(res.sim_time / 60, 2),
                              "wall_s": round(res.wall_time, 1), **fig}
                 print(name, seed, sel, json.dumps(runs[sel]), file=sys.stderr, flush=True)
@@ -63,6 +74,7 @@ def main(argv=None) -> int:
             explored.append(o["explored_fraction"])
             agreement.append(o["map_agreement"])
             falls += int(o["fell"])
+            cut_short += int(o["reason"] == "time limit")
             collisions += int(o["true_collisions"])
     out = {
         "worlds": sorted({k.split("/")[0] for k in per}),
@@ -75,6 +87,7 @@ def main(argv=None) -> int:
         "wall_s_median": round(statistics.median(walls), 1),
         "home_sim_minutes": max(r["ours"]["sim_min"] for k, r in per.items()
                                 if k.startswith("home/")),
+        "cut_short": cut_short,
         "baseline": {k: r["explore_lite"] for k, r in per.items()},
     }
     print(json.dumps(out))
