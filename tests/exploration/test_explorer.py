@@ -122,3 +122,24 @@ def test_the_robot_never_enters_the_stairs():
     cropped = crop_to_known(res.map)
     assert cropped.shape == res.map.shape  # already cropped to what is known
     assert np.all(cropped.data[0, :] == -1) and np.all(cropped.data[:, -1] == -1)
+
+
+def test_a_small_frontier_still_there_after_a_visit_is_not_visited_again():
+    # a frontier whose goal was reached (and looked round) but is still there: a small
+    # one is blacklisted at once, a large one after max_attempts visits
+    sim = Simulator(world("tiny"), ROBOT, seed=0)
+    ex = Explorer(sim, ROBOT, initial=sim.pose)
+
+    def cand(x, gain):
+        return SimpleNamespace(goal=Pose2D(x, 1.0), gain=gain, frontier=SimpleNamespace(
+            xy=np.array([[x + 0.2, 1.0], [x + 0.25, 1.0], [x + 0.3, 1.0]])))
+
+    small = cand(1.0, ex.params.look_around_min_gain * 0.5)
+    ex._failed(small, "still there")
+    assert ex._is_blacklisted(small.frontier)
+    large = cand(3.0, ex.params.look_around_min_gain * 4.0)
+    for _ in range(ex.params.max_attempts - 1):
+        ex._failed(large, "still there")
+        assert not ex._is_blacklisted(large.frontier)
+    ex._failed(large, "still there")
+    assert ex._is_blacklisted(large.frontier)

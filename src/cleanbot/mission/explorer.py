@@ -83,7 +83,8 @@ class ExplorerParams:
         blacklisted too (m).
     max_attempts
         Failed navigations to (about) the same goal, or visits after which its frontier
-        is still there, before the frontier is blacklisted.
+        is still there, before the frontier is blacklisted (one visit for a frontier
+        whose expected gain is below ``look_around_min_gain``).
     look_around_min_gain
         The look-around turn on arrival happens when it could show this much unknown
         area (m²).
@@ -395,7 +396,12 @@ class Explorer:
         else:
             self._attempts.append((gx, gy, 1))
             n = 1
-        if n >= self.params.max_attempts or why in ("no path", "fell", "no progress"):
+        # a small frontier still there after a visit (and the look round it earned) is not
+        # worth another trip across the home: it is most likely a pocket no reachable
+        # place sees into (behind a leg, a gap narrower than the robot)
+        small_left = why == "still there" and cand.gain < self.params.look_around_min_gain
+        if n >= self.params.max_attempts or small_left or why in ("no path", "fell",
+                                                                   "no progress"):
             self._blacklist(np.vstack([cand.frontier.xy, [[gx, gy]]]))
 
     # ------------------------------------------------------------------ the cycle hook
