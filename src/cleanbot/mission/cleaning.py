@@ -262,9 +262,10 @@ def cleaning_navigator(robot_io, grid, robot, *, keepout=(), pose_source=None,
         plan_margin = max(defaults.clearance_margin, margin + 0.004)
     else:
         # on the wall-aligned estimate the plan keeps just the margin, and the robot runs
-        # about 2 mm beyond it: the first ring of cells along a wall (centres 2.5 cm from
-        # it, 1 cm beyond the strip of a body touching it) is only cleaned from less than
-        # a centimetre away. 4 mm more for the tracker left that ring half dirty
+        # a few millimetres beyond it (true gap 9.8 mm median at a 6 mm margin): the first
+        # ring of cells along a wall (centres 2.5 cm from it, 1 cm beyond the strip of a
+        # body touching it) is only cleaned from less than a centimetre away. 4 mm more
+        # for the tracker left that ring half dirty
         plan_margin = margin
     return nav, replace(defaults, clearance_margin=plan_margin)
 
