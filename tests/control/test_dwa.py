@@ -142,21 +142,65 @@ def test_tracker_turns_short_of_a_corner_it_cannot_drive_up_to():
 
 
 def test_tracker_beside_the_path_next_to_a_wall_drives_parallel_to_it():
-    p = DWAParams(tracking=True, body_radius=0.165, footprint_margin=0.004, lookahead=0.15)
-    ctl = DWAController(p)
     from cleanbot.control.dwa import footprint_clear
     from cleanbot.mission.navigator import densify
 
     # the path runs 0.17 m from a wall face at y = 2.2; the robot is 2 cm off it, wall
-    # side away: pursuit would swing it towards the path (and the wall)
+    # side away: pursuit would swing it towards the path (and the wall). Without the
+    # drift allowance the whole arc must keep clear: the robot drives parallel
+    p = DWAParams(tracking=True, body_radius=0.165, footprint_margin=0.004, lookahead=0.15,
+                  drift_curvature=0.0)
     path = densify(np.array([[1.0, 2.03], [3.0, 2.03]]), 0.05)
     costs = empty()
     costs[44:, :] = 254
-    r = ctl.compute(Pose2D(1.5, 2.01, 0.0), Twist(0.1, 0.0), path, costs, RES, (0.0, 0.0),
-                    search=40)
+    pose = Pose2D(1.5, 2.01, 0.0)
+    r = DWAController(p).compute(pose, Twist(0.1, 0.0), path, costs, RES, (0.0, 0.0),
+                                 search=40)
     assert r.feasible and r.twist.v > 0.0
     assert footprint_clear(costs, RES, (0.0, 0.0), r.best_arc[:, 0], r.best_arc[:, 1],
                            0.169).all()
+    # with it, the robot steers back, on an arc clear for as far as it needs to stop
+    p = DWAParams(tracking=True, body_radius=0.165, footprint_margin=0.004, lookahead=0.15)
+    r = DWAController(p).compute(pose, Twist(0.1, 0.0), path, costs, RES, (0.0, 0.0),
+                                 search=40)
+    assert r.feasible and r.twist.v > 0.0 and r.twist.w > 0.0
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(r.best_arc, axis=0).T))])
+    brake = r.best_arc[s <= 0.05]
+    assert footprint_clear(costs, RES, (0.0, 0.0), brake[:, 0], brake[:, 1], 0.169).all()
+
+
+def test_tracker_steers_back_onto_a_wall_hugging_path_it_drifted_off():
+    p = DWAParams(tracking=True, body_radius=0.165, footprint_margin=0.004, lookahead=0.15,
+                  sim_time=0.8)
+    ctl = DWAController(p)
+    from cleanbot.control.dwa import _arc_points, footprint_clear
+    from cleanbot.mission.navigator import densify
+
+    # the path runs 3 mm beyond the margin from a wall face at y = 2.2; the robot has
+    # drifted 6 mm off it, away from the wall, at full speed. Held for the whole check
+    # length the pursuit arc would cut into the margin (the pursuit bends it back long
+    # before): it is checked only as far as the robot needs to stop, and the robot turns
+    # back towards the path instead of on parallel to it
+    path = densify(np.array([[1.0, 2.028], [3.0, 2.028]]), 0.05)
+    costs = empty()
+    costs[44:, :] = 254
+    pose = Pose2D(1.5, 2.022, 0.0)
+    r = ctl.compute(pose, Twist(0.3, 0.0), path, costs, RES, (0.0, 0.0), search=40)
+    assert r.feasible and r.n_valid == 1 and r.twist.v > 0.2 and r.twist.w > 0.05
+    whole = _arc_points(pose, r.twist.v, r.twist.w, p.sim_time, p.sim_dt)
+    assert not footprint_clear(costs, RES, (0.0, 0.0), whole[:, 0], whole[:, 1], 0.169).all()
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(whole, axis=0).T))])
+    brake = whole[s <= 0.075]
+    assert footprint_clear(costs, RES, (0.0, 0.0), brake[:, 0], brake[:, 1], 0.169).all()
+    # with a corner within the check length the whole arc is checked: on parallel
+    short = densify(np.array([[1.0, 2.028], [1.70, 2.028], [1.70, 1.0]]), 0.05)
+    r = ctl.compute(pose, Twist(0.3, 0.0), short, costs, RES, (0.0, 0.0), search=40)
+    assert abs(r.twist.w) <= 0.05
+    # nor is a sharp turn (a corner being rounded) let off the whole check
+    ctl = DWAController(DWAParams(tracking=True, body_radius=0.165, footprint_margin=0.004,
+                                  lookahead=0.15, sim_time=0.8, drift_curvature=0.1))
+    r = ctl.compute(pose, Twist(0.3, 0.0), path, costs, RES, (0.0, 0.0), search=40)
+    assert abs(r.twist.w) <= 0.05
 
 
 def test_push_clear_moves_points_out_of_a_legs_reach_and_leaves_the_rest():

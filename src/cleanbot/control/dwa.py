@@ -84,6 +84,8 @@ class DWAParams:
     tracking: bool = False  # pure-pursuit tracker first (see the module docstring)
     corner_angle: float = 1.0  # rad: the tracker stops and turns at sharper path vertices
     stop_decel: float = 0.5  # m/s² the tracker brakes with for corners and the path end
+    drift_curvature: float = 3.0  # 1/m: the sharpest pursuit arc checked only as far as
+    # the robot needs to stop, not for the whole check length (steering back onto the path)
     corner_tolerance: float = 0.02  # m from a corner the tracker starts turning on the spot
     # m: a corner the tracker cannot drive right up to (a leg, a wall in the way) is
     # turned at from this near
@@ -110,9 +112,9 @@ class DWAParams:
         if min(self.wheel_separation, self.wheel_accel, self.max_wheel_speed) < 0:
             raise ConfigError("DWA wheel separation and limits must not be negative")
         if not (0 < self.corner_angle <= math.pi and self.stop_decel > 0
-                and self.corner_tolerance >= 0):
+                and self.corner_tolerance >= 0 and self.drift_curvature >= 0):
             raise ConfigError("DWA corner_angle must be in (0, pi], stop_decel > 0, "
-                              "corner_tolerance >= 0")
+                              "corner_tolerance >= 0, drift_curvature >= 0")
 
     @property
     def clearance_radius(self) -> float:
@@ -527,6 +529,20 @@ class DWAController:
                     return ControlResult(Twist(v, w), True, arc, 1)
                 if self._free(pose, current, v, w, length, costs, res, ox, oy, radius,
                               sure_clear):
+                    arc = _arc_points(pose, v, w, p.sim_time, p.sim_dt)
+                    return ControlResult(Twist(v, w), True, arc, 1)
+                # held for the whole check length, an arc back onto the path overshoots it
+                # into the wall the path runs along; the pursuit bends it back long before.
+                # So that the robot can steer back onto a path it has drifted off (by up to
+                # a few centimetres), a gentle arc (curvature at most ``drift_curvature``)
+                # free for as far as the robot needs to stop will do — but not where a
+                # corner or the end lies within the check length (the path itself may end
+                # nearer to a wall than the clearance, as a lane's end)
+                brake = max(0.05, v * v / (2.0 * p.acc_v) + v * p.control_dt)
+                open_ahead = length >= max(v, 0.05) * p.sim_time - 1e-9
+                if (open_ahead and brake < length and abs(w) <= p.drift_curvature * v
+                        and self._free(pose, current, v, w, brake, costs, res, ox, oy,
+                                       radius, sure_clear)):
                     arc = _arc_points(pose, v, w, p.sim_time, p.sim_dt)
                     return ControlResult(Twist(v, w), True, arc, 1)
                 # the pursuit arc is refused (the robot is beside the path, next to a wall

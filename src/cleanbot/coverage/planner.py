@@ -754,7 +754,10 @@ def _boundary_loops(regions, reach, frame: _Frame, robot, params, offset: float 
     # a hair inside the margin, so that the strip reaches the cells at exactly half its
     # width from the boundary of C (the contour stays in the cells of Cp)
     level = float(robot.body_radius) + params.clearance_margin + offset - 0.02 * res
-    clear = np.where(reach, regions.clearance, 0.0)  # unreachable space has no edge
+    # unreachable space has no edge. Zeroed, the cells just outside ``reach`` also pull the
+    # contour out towards the centres of the first cells inside it: along a straight wall
+    # it runs up to 3 mm beyond ``level`` (17.3 cm from the face at a 5 mm margin, not 16.9)
+    clear = np.where(reach, regions.clearance, 0.0)
     loops = []
     for loop in edge_loops(clear, level, min_length=1.0, simplify=0.02):
         ring = resample_loop(loop, 0.5)[:-1]
