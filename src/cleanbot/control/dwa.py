@@ -33,7 +33,9 @@ Two options serve tight path following (coverage lanes, wall-following):
   point ``lookahead`` ahead on the path, braking to stop on every vertex where the path
   turns by more than ``corner_angle`` and turning there on the spot, so that zig-zag
   lanes are driven as straight lines with square ends. When that command's arc is free
-  it is taken; otherwise the sampled window decides.
+  (for the whole check length; a gentle arc back onto a path the robot has drifted off,
+  for as far as it needs to stop) it is taken; otherwise the robot drives parallel to the
+  path, or the sampled window decides.
 """
 
 from __future__ import annotations
