@@ -196,7 +196,7 @@ def test_tracker_steers_back_onto_a_wall_hugging_path_it_drifted_off():
     short = densify(np.array([[1.0, 2.028], [1.70, 2.028], [1.70, 1.0]]), 0.05)
     r = ctl.compute(pose, Twist(0.3, 0.0), short, costs, RES, (0.0, 0.0), search=40)
     assert abs(r.twist.w) <= 0.05
-    # nor is a sharp turn (a corner being rounded) let off the whole check
+    # nor is an arc sharper than drift_curvature (here 0.1 1/m: the pursuit asks 0.5)
     ctl = DWAController(DWAParams(tracking=True, body_radius=0.165, footprint_margin=0.004,
                                   lookahead=0.15, sim_time=0.8, drift_curvature=0.1))
     r = ctl.compute(pose, Twist(0.3, 0.0), path, costs, RES, (0.0, 0.0), search=40)
