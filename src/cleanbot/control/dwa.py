@@ -540,7 +540,7 @@ class DWAController:
                 # free for as far as the robot needs to stop will do — but not where a
                 # corner or the end lies within the check length (the path itself may end
                 # nearer to a wall than the clearance, as a lane's end)
-                brake = max(0.05, v * v / (2.0 * p.acc_v) + v * p.control_dt)
+                brake = max(0.05, self._stop_distance(v))
                 open_ahead = length >= max(v, 0.05) * p.sim_time - 1e-9
                 if (open_ahead and brake < length and abs(w) <= p.drift_curvature * v
                         and self._free(pose, current, v, w, brake, costs, res, ox, oy,
@@ -652,6 +652,12 @@ class DWAController:
                          p.sim_dt, p.lethal_cost, p.unknown_is_lethal, radius, sure_clear,
                          float(current.v), float(current.w), *p.drive)
 
+    def _stop_distance(self, v: float) -> float:
+        """How far (m) the robot rolls from speed ``v``: one control period, then braking
+        at the acceleration limit."""
+        p = self.params
+        return v * v / (2.0 * p.acc_v) + v * p.control_dt
+
     def _braking_turn(self, pose, current, w, costs, res, ox, oy, radius, sure_clear):
         """``w`` if braking from ``current.v`` while turning at it stays free, else the
         first of the current turn rate and no turn that does (``w`` if none)."""
@@ -659,7 +665,7 @@ class DWAController:
         v = current.v
         if v <= 1e-3 or radius <= 0.0:
             return w
-        brake = v * v / (2.0 * p.acc_v) + v * p.control_dt
+        brake = self._stop_distance(v)
         for cand in (w, self._clip_w(current, current.w), self._clip_w(current, 0.0)):
             if p.drive[0] > 0.0:  # the braking path as the wheels drive it
                 free = self._free(pose, current, 0.0, cand, 0.0, costs, res, ox, oy, radius,

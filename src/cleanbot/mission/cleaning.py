@@ -261,11 +261,11 @@ def cleaning_navigator(robot_io, grid, robot, *, keepout=(), pose_source=None,
     if not aligned:
         plan_margin = max(defaults.clearance_margin, margin + 0.004)
     else:
-        # on the wall-aligned estimate the plan keeps just the margin, and the robot runs
-        # a few millimetres beyond it (true gap 9.8 mm median at a 6 mm margin): the first
-        # ring of cells along a wall (centres 2.5 cm from it, 1 cm beyond the strip of a
-        # body touching it) is only cleaned from less than a centimetre away. 4 mm more
-        # for the tracker left that ring half dirty
+        # on the wall-aligned estimate the plan keeps just the margin; its edge pass runs
+        # about 3 mm beyond it (see ``_boundary_loops``: 8.3 mm from a straight wall at a
+        # 5 mm margin, the robot 8.5 mm median), and the first ring of cells along a wall
+        # (centres 2.5 cm from it, 1 cm beyond the strip of a body touching it) is only
+        # cleaned from less than a centimetre away. 4 mm more left that ring half dirty
         plan_margin = margin
     return nav, replace(defaults, clearance_margin=plan_margin)
 
