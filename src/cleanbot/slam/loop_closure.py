@@ -12,7 +12,11 @@ A wrong loop closure is worse than none, so a match becomes a constraint only wh
 1. its lattice score and its refined score both reach ``min_score``;
 2. its translational standard deviation (from the Gauss–Newton Hessian) is small, which
    rejects matches that slide along a featureless corridor;
-3. it agrees with the current estimate (the map correction it implies is below
+3. the surfaces it lays on top of each other were seen from the same side: a wall seen
+   from one room and the same wall seen from the next are two faces a wall's thickness
+   apart, and a scan of one room matches the other room's face of it well (at most
+   ``max_opposite`` of the scan's points next to a submap point may face the other way);
+4. it agrees with the current estimate (the map correction it implies is below
    ``accept_distance`` / ``accept_angle``), or else a match of *another* node from the
    recent ones, against any submap, implies the same correction within
    ``consistency_distance`` / ``consistency_angle`` (two independent scans seeing the same
@@ -69,6 +73,11 @@ class LoopClosureParams:
         Agreement required between two matches of different nodes.
     confirm_nodes
         Matches of the last ``confirm_nodes`` nodes can confirm each other.
+    side_radius, max_opposite
+        A scan point whose nearest submap point lies within ``side_radius`` (m) faces the
+        other way when their normals (towards the sensors that saw them) are nearly
+        opposite (more than about 155° apart, the two faces of a wall); a match with more than ``max_opposite`` of such pairs is rejected
+        (1 turns the check off).
     resolution, sigma
         Likelihood grid of a submap (m).
     max_depth
@@ -94,6 +103,8 @@ class LoopClosureParams:
     consistency_distance: float = 0.15
     consistency_angle: float = math.radians(2.0)
     confirm_nodes: int = 4
+    side_radius: float = 0.05
+    max_opposite: float = 0.2
     resolution: float = 0.05
     sigma: float = 0.05
     max_depth: int = 6
@@ -103,7 +114,7 @@ class LoopClosureParams:
             raise ConfigError(f"submap_nodes must be >= 1, got {self.submap_nodes}")
         for name in ("submap_distance", "search_radius", "linear_window", "angular_window",
                      "max_std", "accept_distance", "accept_angle", "consistency_distance",
-                     "consistency_angle", "resolution", "sigma"):
+                     "consistency_angle", "side_radius", "resolution", "sigma"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"{name} must be positive, got {getattr(self, name)}")
         if self.min_chain_distance < 0:
@@ -114,6 +125,8 @@ class LoopClosureParams:
             raise ConfigError("window growth must be non-negative and search_every >= 1")
         if self.max_candidates < 0 or self.confirm_nodes < 1:
             raise ConfigError("max_candidates must be >= 0 and confirm_nodes >= 1")
+        if not 0.0 <= self.max_opposite <= 1.0:
+            raise ConfigError(f"max_opposite must lie in [0, 1], got {self.max_opposite}")
         if not 0.0 < self.min_score < 1.0:
             raise ConfigError(f"min_score must lie in (0, 1), got {self.min_score}")
 
@@ -128,6 +141,7 @@ class Submap:
     anchor: int = -1
     anchor_pose: np.ndarray | None = None
     grid: LikelihoodGrid | None = None
+    side: tuple | None = None  # (KD-tree of the points, their facing normals), world
 
     @property
     def finished(self) -> bool:
@@ -167,6 +181,7 @@ class LoopCloser:
         self.attempts = 0
         self.matches = 0
         self.rejected_inconsistent = 0
+        self.rejected_side = 0
         self._last_closure_travel: float | None = None
 
     # -- submaps -------------------------------------------------------------------------
@@ -187,11 +202,14 @@ class LoopCloser:
             self.submaps[-1].anchor = -2  # marked for building
 
     def finish_submaps(self, poses: np.ndarray, points: list[np.ndarray], upto: int,
-                       links: list[np.ndarray] | None = None) -> None:
+                       links: list[np.ndarray] | None = None,
+                       oriented: list[tuple[np.ndarray, np.ndarray]] | None = None) -> None:
         """Build the grids of closed submaps whose nodes are all older than node ``upto``.
 
         ``points`` are the nodes' body-frame reference points; ``links`` (optional) their
-        surface links (:func:`~cleanbot.slam.scan_matching.scan_surface`).
+        surface links (:func:`~cleanbot.slam.scan_matching.scan_surface`); ``oriented``
+        (optional) the nodes' body-frame points and facing normals
+        (:func:`~cleanbot.slam.scan_matching.facing_normals`) for the side check.
         """
         p = self.params
         for sm in self.submaps:
@@ -208,6 +226,8 @@ class LoopCloser:
             sm.grid = LikelihoodGrid.from_points(
                 pts, p.resolution, p.sigma, margin=p.linear_window + 0.5, links=lk
             )
+            if oriented is not None and p.max_opposite < 1.0:
+                sm.side = _side_index([oriented[k] for k in ids], poses[ids])
 
     # -- search --------------------------------------------------------------------------
     def candidates(self, node_id: int, poses: np.ndarray, travel: np.ndarray) -> list[Submap]:
@@ -233,11 +253,13 @@ class LoopCloser:
         travel: np.ndarray,
         points: np.ndarray,
         search_points: np.ndarray | None = None,
+        oriented: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> list[LoopConstraint]:
         """Try the candidate submaps for node ``node_id``; return the accepted closures.
 
         ``points`` are the node's scan points in its body frame (``search_points`` a
-        thinned copy for the search).
+        thinned copy for the search; ``oriented`` its points and facing normals for the
+        side check, see :meth:`finish_submaps`).
         """
         p = self.params
         self._pending = [c for c in self._pending if node_id - c.j < p.confirm_nodes]
@@ -262,6 +284,11 @@ class LoopCloser:
                 continue
             std = math.sqrt(max(np.linalg.eigvalsh(res.covariance[:2, :2]).max(), 0.0))
             if std > p.max_std:
+                continue
+            if (sm.side is not None and oriented is not None
+                    and _opposite_share(sm.side, oriented, res.pose, p.side_radius)
+                    > p.max_opposite):
+                self.rejected_side += 1
                 continue
             self.matches += 1
             z = relative_arrays(sm.anchor_pose, res.pose)
@@ -291,6 +318,45 @@ class LoopCloser:
     def clear_pending(self) -> None:
         """Forget unconfirmed matches (after the graph changed)."""
         self._pending.clear()
+
+
+def _side_index(oriented: list[tuple[np.ndarray, np.ndarray]], poses: np.ndarray):
+    """KD-tree of the nodes' points that have a normal, and those normals, in the world."""
+    from scipy.spatial import cKDTree
+
+    pts, nrm = [], []
+    for (p_body, n_body), pose in zip(oriented, poses, strict=True):
+        ok = np.any(n_body != 0.0, axis=1)
+        pts.append(transform_points(pose, p_body[ok]))
+        nrm.append(_rotate(n_body[ok], float(pose[2])))
+    world = np.concatenate(pts) if pts else np.zeros((0, 2))
+    if len(world) == 0:
+        return None
+    return cKDTree(world), np.concatenate(nrm)
+
+
+def _opposite_share(side, oriented: tuple[np.ndarray, np.ndarray], pose: np.ndarray,
+                    radius: float) -> float:
+    """Share of the scan points (at ``pose``) next to a submap point that face the other
+    way (normals more than about 155° apart); 0 with fewer than 10 such pairs."""
+    tree, normals = side
+    p_body, n_body = oriented
+    ok = np.any(n_body != 0.0, axis=1)
+    if np.count_nonzero(ok) < 10:
+        return 0.0
+    q = transform_points(pose, p_body[ok])
+    nq = _rotate(n_body[ok], float(pose[2]))
+    dist, idx = tree.query(q, distance_upper_bound=radius)
+    near = np.isfinite(dist)
+    if np.count_nonzero(near) < 10:
+        return 0.0
+    dots = (nq[near] * normals[idx[near]]).sum(1)
+    return float(np.count_nonzero(dots < -0.9) / len(dots))
+
+
+def _rotate(v: np.ndarray, theta: float) -> np.ndarray:
+    c, s = math.cos(theta), math.sin(theta)
+    return np.column_stack([c * v[:, 0] - s * v[:, 1], s * v[:, 0] + c * v[:, 1]])
 
 
 def _correction(target: np.ndarray, current: np.ndarray) -> np.ndarray:

@@ -34,6 +34,7 @@ from cleanbot.slam.scan_matching import (
     ScanMatcher,
     ScanMatcherParams,
     crop_surface,
+    facing_normals,
     scan_surface,
     scan_to_points,
 )
@@ -273,6 +274,7 @@ class Mapper:
         self._points: list[np.ndarray] = []  # body-frame matching points per node
         self._surfaces: list[tuple[np.ndarray, np.ndarray]] = []  # body points, links
         self._search_points: list[np.ndarray] = []  # thinned copies for the search
+        self._oriented: list[tuple[np.ndarray, np.ndarray]] = []  # points, facing normals
         self._world: dict[int, np.ndarray] = {}  # node -> matching points in the world
         self._world_surf: dict[int, np.ndarray] = {}  # node -> surface points in the world
         self._travel: list[float] = []
@@ -523,6 +525,7 @@ class Mapper:
         if self.params.surface_field:
             self._surfaces.append(surface)
         self._search_points.append(_thin(pts, self.params.search_voxel))
+        self._oriented.append((pts, facing_normals(pts, self._offset[:2])))
         self._travel.append(travel)
         self._reach.append(min(p_match_range(self.params), float(scan.range_max)))
         self.loop_closer.add_node(node, travel)
@@ -533,12 +536,13 @@ class Mapper:
         if self.params.surface_field:
             lc.finish_submaps(self._poses, [sf[0] for sf in self._surfaces],
                               upto=max(0, node - self.params.local_map_nodes),
-                              links=[sf[1] for sf in self._surfaces])
+                              links=[sf[1] for sf in self._surfaces], oriented=self._oriented)
         else:
             lc.finish_submaps(self._poses, self._points,
-                              upto=max(0, node - self.params.local_map_nodes))
+                              upto=max(0, node - self.params.local_map_nodes),
+                              oriented=self._oriented)
         found = lc.search(node, self._poses, np.asarray(self._travel), self._points[node],
-                          self._search_points[node])
+                          self._search_points[node], oriented=self._oriented[node])
         shift = 0.0
         for c in found:
             info = self._match_information(c.covariance)

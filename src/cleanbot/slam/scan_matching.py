@@ -43,6 +43,7 @@ __all__ = [
     "crop_surface",
     "angular_step_for",
     "point_normals",
+    "facing_normals",
     "fisher_information",
 ]
 
@@ -854,6 +855,22 @@ def point_normals(points: np.ndarray, max_gap: float = 0.3) -> np.ndarray:
     nn[ok, 1] = t[ok, 0] / norm[ok]
     out[1:-1] = nn
     return out
+
+
+def facing_normals(points: np.ndarray, origin, max_gap: float = 0.15) -> np.ndarray:
+    """:func:`point_normals` turned to face ``origin`` (the sensor that saw the points):
+    the side of the surface the sensor was on. Zero where no normal is known.
+
+    >>> pts = np.array([[1.0, -0.1], [1.0, 0.0], [1.0, 0.1]])
+    >>> facing_normals(pts, (0.0, 0.0))[1].tolist()
+    [-1.0, 0.0]
+    """
+    pts = np.asarray(points, float).reshape(-1, 2)
+    n = point_normals(pts, max_gap)
+    o = np.asarray(origin, float)[:2]
+    away = ((o - pts) * n).sum(1) < 0.0
+    n[away] *= -1.0
+    return n
 
 
 def fisher_information(
