@@ -76,8 +76,8 @@ class LoopClosureParams:
     side_radius, max_opposite
         A scan point whose nearest submap point lies within ``side_radius`` (m) faces the
         other way when their normals (towards the sensors that saw them) are nearly
-        opposite (more than about 155° apart, the two faces of a wall); a match with more than ``max_opposite`` of such pairs is rejected
-        (1 turns the check off).
+        opposite (more than about 155° apart: the two faces of a wall); a match with more
+        than ``max_opposite`` of such pairs is rejected (1 turns the check off).
     resolution, sigma
         Likelihood grid of a submap (m).
     max_depth
