@@ -197,3 +197,30 @@ def test_route_points_beyond_a_drop_off_found_since_are_unreachable_but_not_past
     sim, nav = navigator(hall())
     nav.add_keepout([(2.9, 0.0), (3.1, 0.0), (3.1, 3.0), (2.9, 3.0)], name="bump")
     assert nav.reachable_points(route).all()
+
+
+def test_a_drop_off_mark_ends_at_the_walls_round_the_stairs():
+    # the explorer's wide mark (0.6 m deep, 1 m wide), made by the front sensor of a robot
+    # that meets the stairs' edge diagonally next to the wall between stairs and lounge:
+    # the band must forbid the stairs, not the lounge floor beyond that wall
+    from types import SimpleNamespace
+
+    from shapely.geometry import Polygon, box
+
+    from cleanbot.mission.navigator import NavigatorParams
+    from cleanbot.sim.world import load_world
+
+    world = load_world("home")
+    sim = Simulator(world, ROBOT, seed=0)
+    nav = Navigator(sim, world.ground_truth_map(0.05), ROBOT,
+                    params=NavigatorParams(cliff_mark_depth=0.6, cliff_mark_width=1.0))
+    pose = Pose2D(1.25, 4.3, math.radians(-150.0))
+    nav._mark_cliff(SimpleNamespace(triggered={"left_front": True}), pose)
+    zones = [z for z in nav.keepout_zones if z.name == "cliff:left_front"]
+    assert len(zones) == 1
+    band = Polygon(zones[0].points)
+    lounge = box(0.05, 0.05, 6.45, 3.95)  # the lounge's floor, short of the wall's faces
+    assert band.intersection(lounge).area < 1e-4
+    # and it still covers the floor of the stairs ahead of the sensor
+    stairs = Polygon(world.cliffs[0].polygon)
+    assert band.intersection(stairs).area > 0.2

@@ -244,7 +244,10 @@ class Navigator:
         """A cliff sensor newly sees a drop-off: forbid a band beyond the floor point it
         watches (``cliff_mark_depth`` deep along the sensor's outward direction,
         ``cliff_mark_width`` wide), so that no plan leads there or skirts the mark to meet
-        the same edge a little further along; then ask the drive loop to back off."""
+        the same edge a little further along; then ask the drive loop to back off. The
+        band ends at the walls of the map seen from that point: a staircase is walled
+        in, and a band reaching through the wall would forbid the floor of the next
+        room."""
         p = self.params
         new = [s for s in self.robot.cliff_sensors
                if cliff.triggered.get(s.name) and not self._cliff_on.get(s.name)]
@@ -258,10 +261,8 @@ class Navigator:
             if abs(out) < math.pi / 4:
                 out = 0.0  # a front sensor: the edge lies across the direction of travel
             base = pose @ Pose2D(sx, sy, out) @ Pose2D(-0.02, 0.0, 0.0)
-            corners = [base @ Pose2D(dx, dy, 0.0) for dx, dy in
-                       ((0.0, -half), (p.cliff_mark_depth, -half),
-                        (p.cliff_mark_depth, half), (0.0, half))]
-            self.add_keepout([(q.x, q.y) for q in corners], name=f"cliff:{spec.name}")
+            band = visible_band(self._grid, base, p.cliff_mark_depth, half)
+            self.add_keepout(band, name=f"cliff:{spec.name}")
         self.cliff_events += 1
         self._cliff_pending = True
 
@@ -823,3 +824,52 @@ class _RouteFollower:
 
     def at_end(self) -> bool:
         return self.detour is None and self.k >= len(self.route) - 3
+
+
+def visible_band(grid, base: Pose2D, depth: float, half: float, *, rays: int = 37
+                 ) -> np.ndarray:
+    """The part of the rectangle ahead of ``base`` (``depth`` along its heading, ``half``
+    to either side) that ``base`` sees past the occupied cells of ``grid``, as ``(K, 2)``
+    polygon corners: the rectangle itself where no wall cuts it (or without a map), else
+    ``base`` and the ends of ``rays`` rays fanned over the half plane ahead, each stopped
+    at the rectangle's edge or the first occupied cell.
+
+    >>> from cleanbot.maps.grid import OccupancyGrid
+    >>> d = np.zeros((20, 20), np.int8); d[:, 12] = 100          # a wall at x = 0.6 m
+    >>> g = OccupancyGrid(d, 0.05)
+    >>> band = visible_band(g, Pose2D(0.3, 0.5, 0.0), 0.6, 0.2)   # cut at the wall
+    >>> bool(band[:, 0].max() < 0.61), round(float(band[:, 1].min()), 3)
+    (True, 0.3)
+    >>> visible_band(g, Pose2D(0.1, 0.5, 0.0), 0.3, 0.2).tolist()   # short of it: whole
+    [[0.1, 0.3], [0.4, 0.3], [0.4, 0.7], [0.1, 0.7]]
+    """
+    corners = np.array([[0.0, -half], [depth, -half], [depth, half], [0.0, half]])
+    c, s = math.cos(base.theta), math.sin(base.theta)
+    rect = np.column_stack([base.x + c * corners[:, 0] - s * corners[:, 1],
+                            base.y + s * corners[:, 0] + c * corners[:, 1]])
+    if grid is None:
+        return rect
+    occ = grid.occupied_mask()
+    phi = np.linspace(-0.5 * math.pi, 0.5 * math.pi, rays)
+    cos_p, sin_p = np.cos(phi), np.sin(phi)
+    with np.errstate(divide="ignore"):
+        reach = np.minimum(np.where(cos_p > 1e-9, depth / np.maximum(cos_p, 1e-9), np.inf),
+                           np.where(np.abs(sin_p) > 1e-9, half / np.abs(sin_p), np.inf))
+    step = 0.25 * grid.resolution
+    t = np.arange(0.5 * grid.resolution, float(reach.max()) + step, step)
+    dx = c * cos_p - s * sin_p
+    dy = s * cos_p + c * sin_p
+    wx = base.x + dx[:, None] * t[None, :]
+    wy = base.y + dy[:, None] * t[None, :]
+    r, col = grid.world_to_cell(wx, wy)
+    r, col = np.asarray(r), np.asarray(col)
+    inside = (r >= 0) & (r < grid.height) & (col >= 0) & (col < grid.width)
+    hit = np.zeros(wx.shape, bool)
+    hit[inside] = occ[r[inside], col[inside]]
+    hit &= t[None, :] <= reach[:, None]
+    first = np.where(hit.any(1), t[np.argmax(hit, axis=1)] - 0.5 * step, np.inf)
+    dist = np.minimum(reach, first)
+    if not np.isfinite(first).any():
+        return rect
+    ends = np.column_stack([base.x + dx * dist, base.y + dy * dist])
+    return np.vstack([[base.x, base.y], ends])
