@@ -47,6 +47,7 @@ __all__ = [
     "Navigator",
     "PoseSource",
     "GroundTruthPose",
+    "visible_band",
 ]
 
 
@@ -862,14 +863,13 @@ def visible_band(grid, base: Pose2D, depth: float, half: float, *, rays: int = 3
     wx = base.x + dx[:, None] * t[None, :]
     wy = base.y + dy[:, None] * t[None, :]
     r, col = grid.world_to_cell(wx, wy)
-    r, col = np.asarray(r), np.asarray(col)
     inside = (r >= 0) & (r < grid.height) & (col >= 0) & (col < grid.width)
     hit = np.zeros(wx.shape, bool)
     hit[inside] = occ[r[inside], col[inside]]
     hit &= t[None, :] <= reach[:, None]
+    if not hit.any():
+        return rect
     first = np.where(hit.any(1), t[np.argmax(hit, axis=1)] - 0.5 * step, np.inf)
     dist = np.minimum(reach, first)
-    if not np.isfinite(first).any():
-        return rect
     ends = np.column_stack([base.x + dx * dist, base.y + dy * dist])
     return np.vstack([[base.x, base.y], ends])
