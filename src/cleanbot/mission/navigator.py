@@ -33,7 +33,7 @@ from cleanbot.core.errors import (
     PlanningError,
     StartOccupied,
 )
-from cleanbot.core.geometry import Pose2D, wrap_angle
+from cleanbot.core.geometry import Pose2D, transform_points, wrap_angle
 from cleanbot.core.types import Path, Twist
 from cleanbot.maps.costmap import ScanObservation, global_costmap, local_costmap
 from cleanbot.maps.costs import INSCRIBED_INFLATED_OBSTACLE, LETHAL_OBSTACLE
@@ -844,10 +844,7 @@ def visible_band(grid, base: Pose2D, depth: float, half: float, *, rays: int = 3
     >>> visible_band(g, Pose2D(0.1, 0.5, 0.0), 0.3, 0.2).tolist()   # short of it: whole
     [[0.1, 0.3], [0.4, 0.3], [0.4, 0.7], [0.1, 0.7]]
     """
-    corners = np.array([[0.0, -half], [depth, -half], [depth, half], [0.0, half]])
-    c, s = math.cos(base.theta), math.sin(base.theta)
-    rect = np.column_stack([base.x + c * corners[:, 0] - s * corners[:, 1],
-                            base.y + s * corners[:, 0] + c * corners[:, 1]])
+    rect = transform_points(base, [[0.0, -half], [depth, -half], [depth, half], [0.0, half]])
     if grid is None:
         return rect
     occ = grid.occupied_mask()
@@ -858,8 +855,7 @@ def visible_band(grid, base: Pose2D, depth: float, half: float, *, rays: int = 3
                            np.where(np.abs(sin_p) > 1e-9, half / np.abs(sin_p), np.inf))
     step = 0.25 * grid.resolution
     t = np.arange(0.5 * grid.resolution, float(reach.max()) + step, step)
-    dx = c * cos_p - s * sin_p
-    dy = s * cos_p + c * sin_p
+    dx, dy = transform_points((0.0, 0.0, base.theta), np.column_stack([cos_p, sin_p])).T
     wx = base.x + dx[:, None] * t[None, :]
     wy = base.y + dy[:, None] * t[None, :]
     r, col = grid.world_to_cell(wx, wy)

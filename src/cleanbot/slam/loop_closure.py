@@ -328,7 +328,7 @@ def _side_index(oriented: list[tuple[np.ndarray, np.ndarray]], poses: np.ndarray
     for (p_body, n_body), pose in zip(oriented, poses, strict=True):
         ok = np.any(n_body != 0.0, axis=1)
         pts.append(transform_points(pose, p_body[ok]))
-        nrm.append(_rotate(n_body[ok], float(pose[2])))
+        nrm.append(transform_points((0.0, 0.0, pose[2]), n_body[ok]))
     world = np.concatenate(pts) if pts else np.zeros((0, 2))
     if len(world) == 0:
         return None
@@ -345,18 +345,13 @@ def _opposite_share(side, oriented: tuple[np.ndarray, np.ndarray], pose: np.ndar
     if np.count_nonzero(ok) < 10:
         return 0.0
     q = transform_points(pose, p_body[ok])
-    nq = _rotate(n_body[ok], float(pose[2]))
+    nq = transform_points((0.0, 0.0, pose[2]), n_body[ok])
     dist, idx = tree.query(q, distance_upper_bound=radius)
     near = np.isfinite(dist)
     if np.count_nonzero(near) < 10:
         return 0.0
     dots = (nq[near] * normals[idx[near]]).sum(1)
     return float(np.count_nonzero(dots < -0.9) / len(dots))
-
-
-def _rotate(v: np.ndarray, theta: float) -> np.ndarray:
-    c, s = math.cos(theta), math.sin(theta)
-    return np.column_stack([c * v[:, 0] - s * v[:, 1], s * v[:, 0] + c * v[:, 1]])
 
 
 def _correction(target: np.ndarray, current: np.ndarray) -> np.ndarray:
