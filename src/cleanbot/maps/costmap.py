@@ -408,6 +408,11 @@ class LayeredCostmap:
         self._needs_full = False
         return bounds
 
+    @property
+    def dirty(self) -> bool:
+        """Whether the next update rewrites every cell (after a move, resize or clear)."""
+        return self._needs_full
+
     def resize(self, rows: int, cols: int, resolution: float, origin_x: float, origin_y: float):
         """Give the master a new geometry (e.g. a growing SLAM map); layers follow."""
         self._master = Costmap2D.filled(

@@ -287,7 +287,10 @@ class Navigator:
             p = interpolate_pose(prev, pose, self._last_time, obs.time, scan.stamp)
             scans.append(ScanObservation(scan, p @ self._lidar_pose))
         self._pending_scans.extend(scans)
-        self.local_costmap.update(pose, *scans)
+        if scans or self.local_costmap.dirty:
+            # between scans there is nothing new to fold in: the footprint is cleared and
+            # the window follows the robot with the next scan, a few centimetres on
+            self.local_costmap.update(pose, *scans)
         self._last_time = obs.time
         self.pose = pose
         self._last_obs = obs
