@@ -59,13 +59,47 @@ def test_kld_count_is_the_first_sample_count_that_covers_its_bins(log_spread, se
     s = 10.0**log_spread
     parts = np.column_stack([rng.normal(3, s, 600), rng.normal(-2, s, 600),
                              rng.uniform(-math.pi, math.pi, 600) * min(1.0, s)])
-    n = _kld_stop(parts, 0.5, math.radians(10), 0.05, 0.99, 50, 600)
+    n = _kld_stop(parts, np.arange(600), 0.5, math.radians(10), 0.05, 0.99, 50, 600)
     k = np.array([len({(math.floor(x / 0.5), math.floor(y / 0.5),
                         math.floor((t + math.pi) / math.radians(10)))
                        for x, y, t in parts[:i].tolist()}) for i in range(1, 601)])
     need = np.maximum(kld_limit(k, 0.05, 0.99), 50)
     ok = np.flatnonzero(np.arange(1, 601) >= need)
     assert n == (ok[0] + 1 if ok.size else 600)
+
+
+@settings(max_examples=40, derandomize=True, deadline=None)
+@given(st.integers(0, 2**31))
+def test_kld_count_reads_the_particles_in_the_given_order(seed):
+    from cleanbot.localization.amcl import _kld_stop
+
+    rng = np.random.default_rng(seed)
+    parts = rng.normal(0.0, 0.6, (300, 3))
+    order = rng.permutation(300)
+    args = (0.5, math.radians(10), 0.05, 0.99, 20, 300)
+    assert _kld_stop(parts, order, *args) == _kld_stop(parts[order], np.arange(300), *args)
+
+
+def test_the_cluster_mean_is_that_of_the_heaviest_bin_and_its_neighbours():
+    from cleanbot.localization.amcl import _cluster_mean
+
+    # three particles near (1.1, 1.1, 0.1) in one bin, two heavier ones 3 m off in another
+    parts = np.array([[1.1, 1.1, 0.1], [1.2, 1.1, 0.1], [1.1, 1.3, 0.4],
+                      [4.1, 1.1, 0.0], [4.2, 1.1, 0.0]])
+    w = np.array([0.15, 0.15, 0.2, 0.2, 0.3])
+    x, y, t = _cluster_mean(parts, w, 0.5, math.radians(10), 0.5, 0.5)
+    # the heaviest bin is the pair's (0.5, against 0.3 and 0.2 in two bins near (1, 1))
+    assert (round(x, 6), round(y, 6), round(t, 6)) == (4.16, 1.1, 0.0)
+    # a tie goes to the bin with the lower key (the one nearer the origin here)
+    w = np.array([0.2, 0.2, 0.2, 0.1, 0.3])
+    x, y, _ = _cluster_mean(parts, w, 0.5, math.radians(10), 0.5, 0.5)
+    assert (round(x, 6), round(y, 6)) == (1.133333, 1.166667)
+    w = np.array([0.3, 0.3, 0.2, 0.1, 0.1])
+    x, y, t = _cluster_mean(parts, w, 0.5, math.radians(10), 0.5, 0.5)
+    # the first two share a bin (mass 0.6); the third joins them by distance
+    assert (round(x, 6), round(y, 6)) == (1.1375, 1.15)
+    assert t == pytest.approx(math.atan2(0.6 * math.sin(0.1) + 0.2 * math.sin(0.4),
+                                         0.6 * math.cos(0.1) + 0.2 * math.cos(0.4)))
 
 
 def _box_map():

@@ -324,17 +324,24 @@ def kld_limit(k, kld_err: float, kld_z: float):
 
 
 @njit(cache=True)
-def _kld_stop(parts, bin_xy, bin_yaw, kld_err, kld_z, min_particles, max_particles):
+def _bin_key(x, y, th, bin_xy, bin_yaw):
+    """The KLD bin of a pose: ``kld_bin_xy`` squares, ``kld_bin_yaw`` sectors from -π."""
+    bx = np.int64(math.floor(x / bin_xy))
+    by = np.int64(math.floor(y / bin_xy))
+    bt = np.int64(math.floor((th + math.pi) / bin_yaw))
+    return (bx * 1_000_003 + by) * 1_009 + bt
+
+
+@njit(cache=True)
+def _kld_stop(parts, order, bin_xy, bin_yaw, kld_err, kld_z, min_particles, max_particles):
     """The first ``n`` with ``n >= max(kld_limit(k(n)), min_particles)``, ``k(n)`` the bins
-    (as :meth:`Amcl._bin_keys`) occupied by the first ``n`` of ``parts``; else
+    (:func:`_bin_key`) occupied by the particles ``parts[order[:n]]``; else
     ``max_particles``."""
     seen = Dict.empty(key_type=types.int64, value_type=types.boolean)
     k = 0
-    for i in range(parts.shape[0]):
-        bx = np.int64(math.floor(parts[i, 0] / bin_xy))
-        by = np.int64(math.floor(parts[i, 1] / bin_xy))
-        bt = np.int64(math.floor((parts[i, 2] + math.pi) / bin_yaw))
-        key = (bx * 1_000_003 + by) * 1_009 + bt
+    for i in range(order.shape[0]):
+        j = order[i]
+        key = _bin_key(parts[j, 0], parts[j, 1], parts[j, 2], bin_xy, bin_yaw)
         if key not in seen:
             seen[key] = True
             k += 1
@@ -349,18 +356,78 @@ def _kld_stop(parts, bin_xy, bin_yaw, kld_err, kld_z, min_particles, max_particl
     return max_particles
 
 
+@njit(cache=True)
+def _systematic(weights, n, r):
+    """Indices of ``n`` systematic draws from ``weights`` at offset ``r`` in [0, 1): draw
+    ``i`` is the first index whose normalised cumulative weight exceeds ``(r + i) / n``."""
+    m = weights.shape[0]
+    c = np.cumsum(weights)
+    c /= c[-1]
+    out = np.empty(n, np.int64)
+    j = 0
+    for i in range(n):
+        u = (r + i) / n
+        while j < m and c[j] <= u:
+            j += 1
+        out[i] = min(j, m - 1)
+    return out
+
+
+@njit(cache=True)
+def _cluster_mean(parts, w, bin_xy, bin_yaw, radius, max_yaw):
+    """Weighted mean ``(x, y, yaw)`` of the particles in the heaviest KLD bin (the first
+    such bin by key on a tie), then twice of those within ``radius`` m and ``max_yaw``
+    rad of the mean."""
+    n = parts.shape[0]
+    keys = np.empty(n, np.int64)
+    for i in range(n):
+        keys[i] = _bin_key(parts[i, 0], parts[i, 1], parts[i, 2], bin_xy, bin_yaw)
+    order = np.argsort(keys, kind="mergesort")
+    best_key = keys[order[0]]
+    best_mass = -1.0
+    i = 0
+    while i < n:
+        key = keys[order[i]]
+        mass = 0.0
+        while i < n and keys[order[i]] == key:
+            mass += w[order[i]]
+            i += 1
+        if mass > best_mass:
+            best_mass = mass
+            best_key = key
+    sw = sx = sy = ss = sc = 0.0
+    for i in range(n):
+        if keys[i] == best_key:
+            sw += w[i]
+            sx += w[i] * parts[i, 0]
+            sy += w[i] * parts[i, 1]
+            ss += w[i] * math.sin(parts[i, 2])
+            sc += w[i] * math.cos(parts[i, 2])
+    cx, cy, ct = sx / sw, sy / sw, math.atan2(ss, sc)
+    for _ in range(2):
+        sw = sx = sy = ss = sc = 0.0
+        for i in range(n):
+            dt = parts[i, 2] - ct
+            dt = math.atan2(math.sin(dt), math.cos(dt))
+            if math.hypot(parts[i, 0] - cx, parts[i, 1] - cy) <= radius and abs(dt) <= max_yaw:
+                sw += w[i]
+                sx += w[i] * parts[i, 0]
+                sy += w[i] * parts[i, 1]
+                ss += w[i] * math.sin(parts[i, 2])
+                sc += w[i] * math.cos(parts[i, 2])
+        if sw <= 0.0:
+            break
+        cx, cy, ct = sx / sw, sy / sw, math.atan2(ss, sc)
+    return cx, cy, ct
+
+
 def low_variance_resample(weights: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
     """Indices of ``n`` draws by low-variance (systematic) resampling (Thrun table 4.4).
 
     >>> low_variance_resample(np.array([0.5, 0.0, 0.5]), 4, np.random.default_rng(0)).tolist()
     [0, 0, 2, 2]
     """
-    w = np.asarray(weights, dtype=float)
-    c = np.cumsum(w)
-    c /= c[-1]
-    u = (rng.random() + np.arange(n)) / n
-    idx = np.searchsorted(c, u, side="right")
-    return np.minimum(idx, len(w) - 1)
+    return _systematic(np.ascontiguousarray(weights, dtype=float), int(n), rng.random())
 
 
 def _subset(beams: Beams, n: int) -> Beams:
@@ -380,10 +447,6 @@ class _Step:
     beams: Beams
     points: np.ndarray
     ref: float = float("nan")  # the best hypothesis log-likelihood of this scan
-
-
-def _circular_mean(th: np.ndarray, w: np.ndarray) -> float:
-    return math.atan2(float(np.dot(w, np.sin(th))), float(np.dot(w, np.cos(th))))
 
 
 class Amcl:
@@ -899,19 +962,12 @@ class Amcl:
         )
 
     # ------------------------------------------------------------------ resampling
-    def _bin_keys(self, parts: np.ndarray) -> np.ndarray:
-        p = self.params
-        bx = np.floor(parts[:, 0] / p.kld_bin_xy).astype(np.int64)
-        by = np.floor(parts[:, 1] / p.kld_bin_xy).astype(np.int64)
-        bt = np.floor((parts[:, 2] + math.pi) / p.kld_bin_yaw).astype(np.int64)
-        return (bx * 1_000_003 + by) * 1_009 + bt
-
     def _kld_count(self) -> int:
         p = self.params
         cand = low_variance_resample(self.weights, p.max_particles, self.rng)
         cand = cand[self.rng.permutation(cand.size)]
-        return _kld_stop(np.ascontiguousarray(self.particles[cand]), p.kld_bin_xy,
-                         p.kld_bin_yaw, p.kld_err, p.kld_z, p.min_particles, p.max_particles)
+        return _kld_stop(self.particles, cand, p.kld_bin_xy, p.kld_bin_yaw, p.kld_err,
+                         p.kld_z, p.min_particles, p.max_particles)
 
     def _resample(self, inject: float, points: np.ndarray, beams: Beams) -> None:
         p = self.params
@@ -963,26 +1019,9 @@ class Amcl:
     def _cluster_mean(self) -> Pose2D:
         """Weighted mean of the main cluster (about the heaviest KLD bin)."""
         p = self.params
-        parts, w = self.particles, self.weights
-        keys = self._bin_keys(parts)
-        uniq, inv = np.unique(keys, return_inverse=True)
-        mass = np.bincount(inv, weights=w, minlength=uniq.size)
-        sel = inv == int(np.argmax(mass))
-        ws = w[sel]
-        cx = float(np.dot(ws, parts[sel, 0]) / ws.sum())
-        cy = float(np.dot(ws, parts[sel, 1]) / ws.sum())
-        ct = _circular_mean(parts[sel, 2], ws)
-        for _ in range(2):
-            near = (np.hypot(parts[:, 0] - cx, parts[:, 1] - cy) <= p.cluster_radius) & (
-                np.abs(wrap_angle(parts[:, 2] - ct)) <= p.cluster_yaw
-            )
-            wn = w[near]
-            if wn.sum() <= 0:
-                break
-            cx = float(np.dot(wn, parts[near, 0]) / wn.sum())
-            cy = float(np.dot(wn, parts[near, 1]) / wn.sum())
-            ct = _circular_mean(parts[near, 2], wn)
-        return Pose2D(cx, cy, ct)
+        return Pose2D(*_cluster_mean(np.ascontiguousarray(self.particles),
+                                     np.ascontiguousarray(self.weights), p.kld_bin_xy,
+                                     p.kld_bin_yaw, p.cluster_radius, p.cluster_yaw))
 
     def _covariance(self, about: Pose2D) -> np.ndarray:
         d = self.particles - about.as_array()[None, :]

@@ -383,25 +383,12 @@ class LikelihoodField:
         """
         if points.shape[0] < 3 or iterations <= 0:
             return pose, 0
-        g = self._grid_pose(pose)
+        g = np.array(self._grid_pose(pose), dtype=float)
         pts = np.ascontiguousarray(points, dtype=float).reshape(-1, 2)
-        H = np.empty((3, 3))
-        b = np.empty(3)
-        used = 0
-        for _ in range(iterations):
-            used = _gauss_newton_system(
-                g[0], g[1], g[2], pts, self.fine_dist, self.fine_resolution, huber, outlier, H, b
-            )
-            if used < 3:
-                return pose, 0
-            H[np.diag_indices(3)] += 1e-6 + 1e-3 * np.diag(H)
-            try:
-                step = -np.linalg.solve(H, b)
-            except np.linalg.LinAlgError:
-                return pose, 0
-            g += step
-            if abs(step[0]) + abs(step[1]) < 1e-5 and abs(step[2]) < 1e-5:
-                break
+        used = _refine_one(g, pts, self.fine_dist, self.fine_resolution, huber, outlier,
+                           int(iterations))
+        if used < 3:
+            return pose, 0
         refined = self.origin @ Pose2D(g[0], g[1], wrap_angle(float(g[2])))
         return refined, used
 
@@ -503,12 +490,57 @@ def _gauss_newton_system(x, y, th, pts, dist, res, huber, outlier, H, b):
     return used
 
 
+@njit(cache=True)
+def _solve3(H, b, out):
+    """``out = H⁻¹ b`` for a symmetric 3x3 ``H`` (Cramer); false when it is singular."""
+    a, bb, c = H[0, 0], H[0, 1], H[0, 2]
+    d, e, f = H[1, 1], H[1, 2], H[2, 2]
+    det = a * (d * f - e * e) - bb * (bb * f - e * c) + c * (bb * e - d * c)
+    if not (abs(det) > 1e-18):
+        return False
+    i00 = (d * f - e * e) / det
+    i01 = (c * e - bb * f) / det
+    i02 = (bb * e - c * d) / det
+    i11 = (a * f - c * c) / det
+    i12 = (bb * c - a * e) / det
+    i22 = (a * d - bb * bb) / det
+    out[0] = i00 * b[0] + i01 * b[1] + i02 * b[2]
+    out[1] = i01 * b[0] + i11 * b[1] + i12 * b[2]
+    out[2] = i02 * b[0] + i12 * b[1] + i22 * b[2]
+    return True
+
+
+@njit(cache=True)
+def _refine_one(g, pts, dist, res, huber, outlier, iterations):
+    """Gauss–Newton alignment of grid-frame pose ``g`` (3,) in place, damped by 1e-3 of
+    the diagonal; the number of end points used at the last step (< 3: failed, ``g`` then
+    holds no result)."""
+    H = np.empty((3, 3))
+    b = np.empty(3)
+    step = np.empty(3)
+    used = 0
+    for _ in range(iterations):
+        used = _gauss_newton_system(g[0], g[1], g[2], pts, dist, res, huber, outlier, H, b)
+        if used < 3:
+            return 0
+        for i in range(3):
+            H[i, i] += 1e-6 + 1e-3 * H[i, i]
+        if not _solve3(H, b, step):
+            return 0
+        for i in range(3):
+            g[i] -= step[i]
+        if abs(step[0]) + abs(step[1]) < 1e-5 and abs(step[2]) < 1e-5:
+            break
+    return used
+
+
 @njit(cache=True, parallel=True)
 def _refine_many(poses, pts, dist, res, huber, outlier, iterations):
     """Gauss–Newton refinement of every grid-frame pose in place (3x3 solves by Cramer)."""
     for k in prange(poses.shape[0]):
         H = np.empty((3, 3))
         b = np.empty(3)
+        step = np.empty(3)
         x = poses[k, 0]
         y = poses[k, 1]
         th = poses[k, 2]
@@ -518,25 +550,12 @@ def _refine_many(poses, pts, dist, res, huber, outlier, iterations):
                 break
             for i in range(3):
                 H[i, i] += 1e-6 + 1e-3 * H[i, i]
-            a, bb, c = H[0, 0], H[0, 1], H[0, 2]
-            d, e, f = H[1, 1], H[1, 2], H[2, 2]
-            det = a * (d * f - e * e) - bb * (bb * f - e * c) + c * (bb * e - d * c)
-            if not (abs(det) > 1e-18):
+            if not _solve3(H, b, step):
                 break
-            # inverse of the symmetric matrix [[a, bb, c], [bb, d, e], [c, e, f]]
-            i00 = (d * f - e * e) / det
-            i01 = (c * e - bb * f) / det
-            i02 = (bb * e - c * d) / det
-            i11 = (a * f - c * c) / det
-            i12 = (bb * c - a * e) / det
-            i22 = (a * d - bb * bb) / det
-            sx = -(i00 * b[0] + i01 * b[1] + i02 * b[2])
-            sy = -(i01 * b[0] + i11 * b[1] + i12 * b[2])
-            st = -(i02 * b[0] + i12 * b[1] + i22 * b[2])
             # keep a step within half a metre / half a radian (a far-off start)
-            sx = min(max(sx, -0.5), 0.5)
-            sy = min(max(sy, -0.5), 0.5)
-            st = min(max(st, -0.5), 0.5)
+            sx = min(max(-step[0], -0.5), 0.5)
+            sy = min(max(-step[1], -0.5), 0.5)
+            st = min(max(-step[2], -0.5), 0.5)
             x += sx
             y += sy
             th += st
