@@ -31,6 +31,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from cleanbot.core.errors import ConfigError
 from cleanbot.core.geometry import Pose2D
@@ -230,16 +231,35 @@ class InflationLayer:
         if not sources.any():
             return None
         d, (ir, ic) = ndimage.distance_transform_edt(~sources, return_indices=True)
-        d, ir, ic = d[inner], ir[inner], ic[inner]
-        rr, cc = np.indices(d.shape)
-        rr = rr + inner[0].start
-        cc = cc + inner[1].start
-        de = np.hypot(np.maximum(np.abs(ir - rr) - 0.5, 0.0),
-                      np.maximum(np.abs(ic - cc) - 0.5, 0.0)) * resolution
-        de[d == 0] = np.nan
-        cost = edge_inflation_cost(de, self.inscribed_radius, self.params.cost_scaling_factor)
-        cost[d > self.cell_inflation_radius] = FREE_SPACE
-        return cost
+        return _edge_costs(d[inner], ir[inner], ic[inner], inner[0].start, inner[1].start,
+                           float(resolution), float(self.inscribed_radius),
+                           float(self.params.cost_scaling_factor),
+                           float(self.cell_inflation_radius))
 
     def reset(self) -> None:
         """Nothing to forget: inflation is recomputed from the master on every update."""
+
+
+@njit(cache=True)
+def _edge_costs(d, ir, ic, r0, c0, resolution, inscribed, k, max_cells):
+    """:func:`edge_inflation_cost` of every cell of a window at ``(r0, c0)`` from its
+    centre distance ``d`` (cells) to the nearest lethal cell, at row ``ir`` and column
+    ``ic``: lethal where ``d`` is 0, free beyond ``max_cells``, else the cost at the
+    distance to that cell's nearest edge."""
+    h, w = d.shape
+    out = np.empty((h, w), np.uint8)
+    top = INSCRIBED_INFLATED_OBSTACLE - 1
+    for r in range(h):
+        for c in range(w):
+            if d[r, c] == 0.0:
+                out[r, c] = LETHAL_OBSTACLE
+            elif d[r, c] > max_cells:
+                out[r, c] = FREE_SPACE
+            else:
+                de = math.hypot(max(abs(ir[r, c] - (r + r0)) - 0.5, 0.0),
+                                max(abs(ic[r, c] - (c + c0)) - 0.5, 0.0)) * resolution
+                if de <= inscribed:
+                    out[r, c] = INSCRIBED_INFLATED_OBSTACLE
+                else:
+                    out[r, c] = np.uint8(min(top * math.exp(-k * (de - inscribed)), top))
+    return out
