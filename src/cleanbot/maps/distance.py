@@ -65,18 +65,27 @@ def nearest_square(cells, value, res, ox, oy, x, y, max_d):
     bx = 0.0
     by = 0.0
     found = False
-    for r in range(max(0, r0 - k), min(h, r0 + k + 1)):
+    # rows and columns outwards from the point's own (r0, r0 + 1, r0 - 1, ...): the
+    # nearest squares come first, and whatever lies beyond the best distance so far is
+    # skipped before its cell is read
+    for i in range(2 * k + 1):
+        r = r0 + (i + 1) // 2 if i % 2 else r0 - i // 2
+        if r < 0 or r >= h or abs(r - r0) > k:
+            continue
         dy = max(r - fr, 0.0, fr - (r + 1))
         if dy * dy >= best2:
             continue
-        for c in range(max(0, c0 - k), min(w, c0 + k + 1)):
-            if cells[r, c] != value:
+        for j in range(2 * k + 1):
+            c = c0 + (j + 1) // 2 if j % 2 else c0 - j // 2
+            if c < 0 or c >= w:
                 continue
             dx = max(c - fc, 0.0, fc - (c + 1))
-            d2 = dx * dx + dy * dy
-            if d2 < best2:
-                best2 = d2
-                bx = min(max(fc, c), c + 1.0)
-                by = min(max(fr, r), r + 1.0)
-                found = True
+            if dx * dx + dy * dy >= best2:
+                continue
+            if cells[r, c] != value:
+                continue
+            best2 = dx * dx + dy * dy
+            bx = min(max(fc, c), c + 1.0)
+            by = min(max(fr, r), r + 1.0)
+            found = True
     return best2, bx, by, found
