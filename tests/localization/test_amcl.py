@@ -81,21 +81,21 @@ def test_kld_count_reads_the_particles_in_the_given_order(seed):
 
 
 def test_the_cluster_mean_is_that_of_the_heaviest_bin_and_its_neighbours():
-    from cleanbot.localization.amcl import _cluster_mean
+    from cleanbot.localization.amcl import cluster_mean
 
     # three particles near (1.1, 1.1, 0.1) in one bin, two heavier ones 3 m off in another
     parts = np.array([[1.1, 1.1, 0.1], [1.2, 1.1, 0.1], [1.1, 1.3, 0.4],
                       [4.1, 1.1, 0.0], [4.2, 1.1, 0.0]])
     w = np.array([0.15, 0.15, 0.2, 0.2, 0.3])
-    x, y, t = _cluster_mean(parts, w, 0.5, math.radians(10), 0.5, 0.5)
+    x, y, t = cluster_mean(parts, w, 0.5, math.radians(10), 0.5, 0.5)
     # the heaviest bin is the pair's (0.5, against 0.3 and 0.2 in two bins near (1, 1))
     assert (round(x, 6), round(y, 6), round(t, 6)) == (4.16, 1.1, 0.0)
     # a tie goes to the bin with the lower key (the one nearer the origin here)
     w = np.array([0.2, 0.2, 0.2, 0.1, 0.3])
-    x, y, _ = _cluster_mean(parts, w, 0.5, math.radians(10), 0.5, 0.5)
+    x, y, _ = cluster_mean(parts, w, 0.5, math.radians(10), 0.5, 0.5)
     assert (round(x, 6), round(y, 6)) == (1.133333, 1.166667)
     w = np.array([0.3, 0.3, 0.2, 0.1, 0.1])
-    x, y, t = _cluster_mean(parts, w, 0.5, math.radians(10), 0.5, 0.5)
+    x, y, t = cluster_mean(parts, w, 0.5, math.radians(10), 0.5, 0.5)
     # the first two share a bin (mass 0.6); the third joins them by distance
     assert (round(x, 6), round(y, 6)) == (1.1375, 1.15)
     assert t == pytest.approx(math.atan2(0.6 * math.sin(0.1) + 0.2 * math.sin(0.4),

@@ -374,30 +374,22 @@ def _systematic(weights, n, r):
 
 
 @njit(cache=True)
-def _cluster_mean(parts, w, bin_xy, bin_yaw, radius, max_yaw):
-    """Weighted mean ``(x, y, yaw)`` of the particles in the heaviest KLD bin (the first
-    such bin by key on a tie), then twice of those within ``radius`` m and ``max_yaw``
-    rad of the mean."""
+def _bin_keys(parts, bin_xy, bin_yaw):
+    """:func:`_bin_key` of every pose of ``parts`` (N, 3)."""
+    out = np.empty(parts.shape[0], np.int64)
+    for i in range(parts.shape[0]):
+        out[i] = _bin_key(parts[i, 0], parts[i, 1], parts[i, 2], bin_xy, bin_yaw)
+    return out
+
+
+@njit(cache=True)
+def _cluster_mean(parts, w, keys, key, radius, max_yaw):
+    """Weighted mean ``(x, y, yaw)`` of the particles whose bin is ``key``, then twice of
+    those within ``radius`` m and ``max_yaw`` rad of the mean."""
     n = parts.shape[0]
-    keys = np.empty(n, np.int64)
-    for i in range(n):
-        keys[i] = _bin_key(parts[i, 0], parts[i, 1], parts[i, 2], bin_xy, bin_yaw)
-    order = np.argsort(keys, kind="mergesort")
-    best_key = keys[order[0]]
-    best_mass = -1.0
-    i = 0
-    while i < n:
-        key = keys[order[i]]
-        mass = 0.0
-        while i < n and keys[order[i]] == key:
-            mass += w[order[i]]
-            i += 1
-        if mass > best_mass:
-            best_mass = mass
-            best_key = key
     sw = sx = sy = ss = sc = 0.0
     for i in range(n):
-        if keys[i] == best_key:
+        if keys[i] == key:
             sw += w[i]
             sx += w[i] * parts[i, 0]
             sy += w[i] * parts[i, 1]
@@ -419,6 +411,20 @@ def _cluster_mean(parts, w, bin_xy, bin_yaw, radius, max_yaw):
             break
         cx, cy, ct = sx / sw, sy / sw, math.atan2(ss, sc)
     return cx, cy, ct
+
+
+def cluster_mean(parts: np.ndarray, w: np.ndarray, bin_xy: float, bin_yaw: float,
+                 radius: float, max_yaw: float) -> tuple[float, float, float]:
+    """Weighted mean ``(x, y, yaw)`` of the main cluster of particles ``parts`` (N, 3)
+    with weights ``w``: those in the heaviest KLD bin (the one with the lowest key among
+    equally heavy ones), then twice those within ``radius`` m and ``max_yaw`` rad of the
+    mean so far."""
+    parts = np.ascontiguousarray(parts, dtype=float)
+    w = np.ascontiguousarray(w, dtype=float)
+    keys = _bin_keys(parts, bin_xy, bin_yaw)
+    uniq, inv = np.unique(keys, return_inverse=True)
+    key = int(uniq[int(np.argmax(np.bincount(inv, weights=w, minlength=uniq.size)))])
+    return _cluster_mean(parts, w, keys, key, radius, max_yaw)
 
 
 def low_variance_resample(weights: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -1019,9 +1025,8 @@ class Amcl:
     def _cluster_mean(self) -> Pose2D:
         """Weighted mean of the main cluster (about the heaviest KLD bin)."""
         p = self.params
-        return Pose2D(*_cluster_mean(np.ascontiguousarray(self.particles),
-                                     np.ascontiguousarray(self.weights), p.kld_bin_xy,
-                                     p.kld_bin_yaw, p.cluster_radius, p.cluster_yaw))
+        return Pose2D(*cluster_mean(self.particles, self.weights, p.kld_bin_xy,
+                                    p.kld_bin_yaw, p.cluster_radius, p.cluster_yaw))
 
     def _covariance(self, about: Pose2D) -> np.ndarray:
         d = self.particles - about.as_array()[None, :]

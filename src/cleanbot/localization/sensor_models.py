@@ -39,6 +39,7 @@ from numba import njit, prange
 
 from cleanbot.core.errors import ConfigError
 from cleanbot.core.geometry import Pose2D, compose_arrays, wrap_angle
+from cleanbot.core.linalg import solve_sym3
 from cleanbot.core.types import LaserScan
 from cleanbot.maps.distance import distance_to_mask
 from cleanbot.maps.grid import OccupancyGrid
@@ -491,26 +492,6 @@ def _gauss_newton_system(x, y, th, pts, dist, res, huber, outlier, H, b):
 
 
 @njit(cache=True)
-def _solve3(H, b, out):
-    """``out = H⁻¹ b`` for a symmetric 3x3 ``H`` (Cramer); false when it is singular."""
-    a, bb, c = H[0, 0], H[0, 1], H[0, 2]
-    d, e, f = H[1, 1], H[1, 2], H[2, 2]
-    det = a * (d * f - e * e) - bb * (bb * f - e * c) + c * (bb * e - d * c)
-    if not (abs(det) > 1e-18):
-        return False
-    i00 = (d * f - e * e) / det
-    i01 = (c * e - bb * f) / det
-    i02 = (bb * e - c * d) / det
-    i11 = (a * f - c * c) / det
-    i12 = (bb * c - a * e) / det
-    i22 = (a * d - bb * bb) / det
-    out[0] = i00 * b[0] + i01 * b[1] + i02 * b[2]
-    out[1] = i01 * b[0] + i11 * b[1] + i12 * b[2]
-    out[2] = i02 * b[0] + i12 * b[1] + i22 * b[2]
-    return True
-
-
-@njit(cache=True)
 def _refine_one(g, pts, dist, res, huber, outlier, iterations):
     """Gauss–Newton alignment of grid-frame pose ``g`` (3,) in place, damped by 1e-3 of
     the diagonal; the number of end points used at the last step (< 3: failed, ``g`` then
@@ -525,7 +506,7 @@ def _refine_one(g, pts, dist, res, huber, outlier, iterations):
             return 0
         for i in range(3):
             H[i, i] += 1e-6 + 1e-3 * H[i, i]
-        if not _solve3(H, b, step):
+        if not abs(solve_sym3(H, b, step)) > 1e-18:
             return 0
         for i in range(3):
             g[i] -= step[i]
@@ -550,7 +531,7 @@ def _refine_many(poses, pts, dist, res, huber, outlier, iterations):
                 break
             for i in range(3):
                 H[i, i] += 1e-6 + 1e-3 * H[i, i]
-            if not _solve3(H, b, step):
+            if not abs(solve_sym3(H, b, step)) > 1e-18:
                 break
             # keep a step within half a metre / half a radian (a far-off start)
             sx = min(max(-step[0], -0.5), 0.5)

@@ -34,6 +34,7 @@ from numba import njit
 
 from cleanbot.core.errors import ConfigError
 from cleanbot.core.geometry import Pose2D, transform_points
+from cleanbot.core.linalg import solve_sym3
 from cleanbot.maps.distance import nearest_square
 
 __all__ = ["WallAlignParams", "WallAligner"]
@@ -144,15 +145,16 @@ def _align_pose(occ, res, ox, oy, px, py, cx, cy, inliers, prior, iterations):
     ty = 0.0
     th = 0.0
     used = 0
+    h = np.empty((3, 3))
+    b = np.empty(3)
+    step = np.empty(3)
     for radius in inliers:
         for _it in range(iterations):
             c = math.cos(th)
             s = math.sin(th)
-            h = np.zeros((3, 3))
-            b = np.zeros(3)
-            h[0, 0] = prior
-            h[1, 1] = prior
-            h[2, 2] = prior
+            for i in range(3):
+                for j in range(3):
+                    h[i, j] = prior if i == j else 0.0
             b[0] = prior * tx
             b[1] = prior * ty
             b[2] = prior * th
@@ -178,13 +180,11 @@ def _align_pose(occ, res, ox, oy, px, py, cx, cy, inliers, prior, iterations):
                 b[0] += j0 * e
                 b[1] += j1 * e
                 b[2] += j2 * e
-            h[1, 0] = h[0, 1]
-            h[2, 0] = h[0, 2]
-            h[2, 1] = h[1, 2]
-            step = -np.linalg.solve(h, b)
-            tx += step[0]
-            ty += step[1]
-            th += step[2]
+            if solve_sym3(h, b, step) == 0.0:
+                return tx, ty, th, 0
+            tx -= step[0]
+            ty -= step[1]
+            th -= step[2]
             if step[0] * step[0] + step[1] * step[1] < 1e-8 and abs(step[2]) < 1e-4:
                 break  # settled to a tenth of a millimetre
     return tx, ty, th, used

@@ -302,8 +302,9 @@ def _search(
         if n + 8 > hk.shape[0]:
             nk = np.empty(2 * hk.shape[0], np.float64)
             ni = np.empty(2 * hk.shape[0], np.int32)
-            nk[:n] = hk[:n]
-            ni[:n] = hi[:n]
+            for k in range(n):  # (a loop: a slice assignment costs seconds of compiling)
+                nk[k] = hk[k]
+                ni[k] = hi[k]
             hk = nk
             hi = ni
         gi = g[idx]

@@ -29,6 +29,7 @@ from numba import get_num_threads, njit, prange
 
 from cleanbot.core.errors import ConfigError
 from cleanbot.core.geometry import wrap_angle
+from cleanbot.core.linalg import solve_sym3
 from cleanbot.core.types import LaserScan
 
 __all__ = [
@@ -162,7 +163,9 @@ def _splat_segment_range(grid, ox, oy, res, px, py, link, radius, table, lo, hi)
 def _pyramid(base, n_levels):
     h, w = base.shape
     out = np.zeros((n_levels, h, w), np.float32)
-    out[0] = base
+    for r in range(h):  # (a loop: a broadcast assignment costs seconds of compiling)
+        for c in range(w):
+            out[0, r, c] = base[r, c]
     for lv in range(1, n_levels):
         s = 1 << (lv - 1)
         prev = out[lv - 1]
@@ -407,10 +410,21 @@ def _wrap(a):
 def _objective(grid, ox, oy, res, px, py, x, mu, om, wp):
     """Normal equations, cost and summed likelihood of the scan term plus the prior."""
     hm, g, cost, score = _gn_system(grid, ox, oy, res, px, py, x[0], x[1], x[2])
-    d = x - mu
+    d = np.empty(3)
+    for k in range(3):
+        d[k] = x[k] - mu[k]
     d[2] = _wrap(d[2])
-    od = om @ d
-    return wp * hm + om, wp * g + od, wp * cost + d @ od, score
+    for i in range(3):
+        od = 0.0
+        for j in range(3):
+            od += om[i, j] * d[j]
+            hm[i, j] = wp * hm[i, j] + om[i, j]
+        g[i] = wp * g[i] + od
+    prior = 0.0
+    for i in range(3):
+        for j in range(3):
+            prior += d[i] * om[i, j] * d[j]
+    return hm, g, wp * cost + prior, score
 
 
 @njit(cache=True, nogil=True)
@@ -419,17 +433,24 @@ def _levenberg_marquardt(grid, ox, oy, res, px, py, x0, mu, om, wp, iterations):
     x = x0.copy()
     hm, g, cost, score = _objective(grid, ox, oy, res, px, py, x, mu, om, wp)
     lam = 1e-3
+    a = np.empty((3, 3))
+    step = np.empty(3)
+    rhs = np.empty(3)
+    xn = np.empty(3)
     for _ in range(iterations):
-        a = hm.copy()
-        for k in range(3):
-            a[k, k] += lam * (hm[k, k] + 1e-9)
-        if abs(np.linalg.det(a)) < 1e-300:
+        for i in range(3):
+            rhs[i] = -g[i]
+            for j in range(3):
+                a[i, j] = hm[i, j]
+            a[i, i] += lam * (hm[i, i] + 1e-9)
+        if abs(solve_sym3(a, rhs, step)) < 1e-300:
             break
-        step = np.linalg.solve(a, -g)
-        xn = x + step
+        for k in range(3):
+            xn[k] = x[k] + step[k]
         hn, gn_, cn, sn = _objective(grid, ox, oy, res, px, py, xn, mu, om, wp)
         if cn <= cost:
-            x, hm, g, cost, score = xn, hn, gn_, cn, sn
+            x, xn = xn, x
+            hm, g, cost, score = hn, gn_, cn, sn
             lam = max(lam * 0.3, 1e-7)
             if abs(step[0]) + abs(step[1]) < 1e-4 and abs(step[2]) < 1e-4:
                 break
