@@ -32,7 +32,7 @@ def _finish(ex) -> None:
     rep = ex.report()
     typer.echo(json.dumps({k: rep[k] for k in (
         "status", "explored_fraction", "coverage", "collisions", "falls", "distance_m",
-        "sim_time_s", "wall_time_s")}))
+        "sim_time_s", "wall_time_s", "compile_s")}))
     typer.echo(f"wrote {ex.out}/: map.yaml, rooms.yaml, report.json, map.png, coverage.png, "
                f"run.gif, bag/")
 

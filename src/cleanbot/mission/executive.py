@@ -27,6 +27,7 @@ import numpy as np
 
 from cleanbot.core.errors import CleanbotError, ConfigError
 from cleanbot.core.geometry import Pose2D
+from cleanbot.core.jit import compile_seconds
 
 __all__ = ["MissionParams", "MissionExecutive", "TRANSITIONS", "STATUS_OF_STEP",
            "merge_cliff_zones"]
@@ -98,6 +99,7 @@ class MissionState:
     distance_m: float = 0.0
     sim_time_s: float = 0.0
     wall_time_s: float = 0.0
+    compile_s: float = 0.0  # of the wall time: compiling kernels (a first run)
     collisions: int = 0
     falls: int = 0
     sessions: int = 0
@@ -212,6 +214,8 @@ class MissionExecutive:
         self._bag = None
         self._wall0 = time.perf_counter()
         self._wall_before = self.state.wall_time_s
+        self._compile0 = compile_seconds()
+        self._compile_before = self.state.compile_s
         self._sim_before = self.state.sim_time_s
 
     # ------------------------------------------------------------------ persistence
@@ -254,7 +258,7 @@ class MissionExecutive:
         est = self._estimate()
         if est is not None:
             s.estimated_pose = [est.x, est.y, est.theta]
-        s.wall_time_s = self._wall_before + time.perf_counter() - self._wall0
+        self._clock()
         if self.tracker is not None:
             buf = io.BytesIO()
             np.save(buf, self.tracker.cleaned)
@@ -568,6 +572,7 @@ class MissionExecutive:
             "distance_m": round(s.distance_m, 2),
             "sim_time_s": round(s.sim_time_s, 1),
             "wall_time_s": round(s.wall_time_s, 1),
+            "compile_s": round(s.compile_s, 1),
             "collisions": s.collisions,
             "falls": s.falls,
             "recoveries": s.recoveries,
@@ -576,10 +581,15 @@ class MissionExecutive:
             "sessions": s.sessions,
         }
 
+    def _clock(self) -> None:
+        s = self.state
+        s.wall_time_s = self._wall_before + time.perf_counter() - self._wall0
+        s.compile_s = self._compile_before + compile_seconds() - self._compile0
+
     def _write_outputs(self) -> None:
         from cleanbot.io.atomic import atomic_write_text
 
-        self.state.wall_time_s = self._wall_before + time.perf_counter() - self._wall0
+        self._clock()
         rep = self.report()
         atomic_write_text(self.out / "report.json", json.dumps(rep, indent=2))
         from cleanbot.viz.mission import save_mission_pictures
