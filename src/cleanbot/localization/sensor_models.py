@@ -384,7 +384,7 @@ class LikelihoodField:
         """
         if points.shape[0] < 3 or iterations <= 0:
             return pose, 0
-        g = np.array(self._grid_pose(pose), dtype=float)
+        g = self._grid_pose(pose)
         pts = np.ascontiguousarray(points, dtype=float).reshape(-1, 2)
         used = _refine_one(g, pts, self.fine_dist, self.fine_resolution, huber, outlier,
                            int(iterations))
