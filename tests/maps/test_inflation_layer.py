@@ -155,3 +155,25 @@ def test_sure_clear_is_zero_beyond_the_inflation():
     _, layer = _inflate(np.zeros((5, 5), np.uint8), radius=0.2)
     assert layer.sure_clear_below(0.19) == 0  # 0.19 + 0.07 reaches past the 0.2 m radius
     assert layer.sure_clear_below(0.05) > 0
+
+
+@settings(max_examples=30, derandomize=True, deadline=None)
+@given(st.integers(0, 2**31), st.floats(0.005, 0.08))
+def test_window_edge_costs_are_the_edge_inflation_cost_of_each_cell(seed, density):
+    from scipy import ndimage
+
+    from cleanbot.maps.layers.inflation import FREE_SPACE, _edge_costs, edge_inflation_cost
+
+    rng = np.random.default_rng(seed)
+    src = rng.random((40, 36)) < density
+    src[0, 0] = True
+    d, (ir, ic) = ndimage.distance_transform_edt(~src, return_indices=True)
+    r0, r1, c0, c1 = 3, 37, 5, 30
+    rr, cc = np.mgrid[r0:r1, c0:c1]
+    de = np.hypot(np.maximum(np.abs(ir[r0:r1, c0:c1] - rr) - 0.5, 0.0),
+                  np.maximum(np.abs(ic[r0:r1, c0:c1] - cc) - 0.5, 0.0)) * 0.05
+    de[d[r0:r1, c0:c1] == 0] = np.nan
+    want = edge_inflation_cost(de, 0.165, 10.0)
+    want[d[r0:r1, c0:c1] > 11] = FREE_SPACE
+    got = _edge_costs(d, ir, ic, r0, r1, c0, c1, 0.05, 0.165, 10.0, 11.0)
+    assert np.array_equal(got, want)

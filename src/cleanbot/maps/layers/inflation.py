@@ -231,8 +231,8 @@ class InflationLayer:
         if not sources.any():
             return None
         d, (ir, ic) = ndimage.distance_transform_edt(~sources, return_indices=True)
-        return _edge_costs(d[inner], ir[inner], ic[inner], inner[0].start, inner[1].start,
-                           float(resolution), float(self.inscribed_radius),
+        return _edge_costs(d, ir, ic, inner[0].start, inner[0].stop, inner[1].start,
+                           inner[1].stop, float(resolution), float(self.inscribed_radius),
                            float(self.params.cost_scaling_factor),
                            float(self.cell_inflation_radius))
 
@@ -241,25 +241,25 @@ class InflationLayer:
 
 
 @njit(cache=True)
-def _edge_costs(d, ir, ic, r0, c0, resolution, inscribed, k, max_cells):
-    """:func:`edge_inflation_cost` of every cell of a window at ``(r0, c0)`` from its
+def _edge_costs(d, ir, ic, r0, r1, c0, c1, resolution, inscribed, k, max_cells):
+    """:func:`edge_inflation_cost` of the cells ``[r0:r1, c0:c1]`` of a window from their
     centre distance ``d`` (cells) to the nearest lethal cell, at row ``ir`` and column
-    ``ic``: lethal where ``d`` is 0, free beyond ``max_cells``, else the cost at the
-    distance to that cell's nearest edge."""
-    h, w = d.shape
-    out = np.empty((h, w), np.uint8)
+    ``ic`` of the window: lethal where ``d`` is 0, free beyond ``max_cells``, else the
+    cost at the distance to that cell's nearest edge."""
+    out = np.empty((r1 - r0, c1 - c0), np.uint8)
     top = INSCRIBED_INFLATED_OBSTACLE - 1
-    for r in range(h):
-        for c in range(w):
+    for r in range(r0, r1):
+        for c in range(c0, c1):
             if d[r, c] == 0.0:
-                out[r, c] = LETHAL_OBSTACLE
+                cost = LETHAL_OBSTACLE
             elif d[r, c] > max_cells:
-                out[r, c] = FREE_SPACE
+                cost = FREE_SPACE
             else:
-                de = math.hypot(max(abs(ir[r, c] - (r + r0)) - 0.5, 0.0),
-                                max(abs(ic[r, c] - (c + c0)) - 0.5, 0.0)) * resolution
+                de = math.hypot(max(abs(ir[r, c] - r) - 0.5, 0.0),
+                                max(abs(ic[r, c] - c) - 0.5, 0.0)) * resolution
                 if de <= inscribed:
-                    out[r, c] = INSCRIBED_INFLATED_OBSTACLE
+                    cost = INSCRIBED_INFLATED_OBSTACLE
                 else:
-                    out[r, c] = np.uint8(min(top * math.exp(-k * (de - inscribed)), top))
+                    cost = int(min(top * math.exp(-k * (de - inscribed)), top))
+            out[r - r0, c - c0] = cost
     return out
