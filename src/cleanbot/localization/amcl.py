@@ -386,28 +386,24 @@ def _bin_keys(parts, bin_xy, bin_yaw):
 def _cluster_mean(parts, w, keys, key, radius, max_yaw):
     """Weighted mean ``(x, y, yaw)`` of the particles whose bin is ``key``, then twice of
     those within ``radius`` m and ``max_yaw`` rad of the mean."""
-    n = parts.shape[0]
-    sw = sx = sy = ss = sc = 0.0
-    for i in range(n):
-        if keys[i] == key:
-            sw += w[i]
-            sx += w[i] * parts[i, 0]
-            sy += w[i] * parts[i, 1]
-            ss += w[i] * math.sin(parts[i, 2])
-            sc += w[i] * math.cos(parts[i, 2])
-    cx, cy, ct = sx / sw, sy / sw, math.atan2(ss, sc)
-    for _ in range(2):
+    cx = cy = ct = 0.0
+    for it in range(3):
         sw = sx = sy = ss = sc = 0.0
-        for i in range(n):
-            dt = parts[i, 2] - ct
-            dt = math.atan2(math.sin(dt), math.cos(dt))
-            if math.hypot(parts[i, 0] - cx, parts[i, 1] - cy) <= radius and abs(dt) <= max_yaw:
+        for i in range(parts.shape[0]):
+            if it == 0:
+                take = keys[i] == key
+            else:
+                dt = parts[i, 2] - ct
+                dt = math.atan2(math.sin(dt), math.cos(dt))
+                take = (math.hypot(parts[i, 0] - cx, parts[i, 1] - cy) <= radius
+                        and abs(dt) <= max_yaw)
+            if take:
                 sw += w[i]
                 sx += w[i] * parts[i, 0]
                 sy += w[i] * parts[i, 1]
                 ss += w[i] * math.sin(parts[i, 2])
                 sc += w[i] * math.cos(parts[i, 2])
-        if sw <= 0.0:
+        if it > 0 and sw <= 0.0:
             break
         cx, cy, ct = sx / sw, sy / sw, math.atan2(ss, sc)
     return cx, cy, ct

@@ -862,7 +862,7 @@ def visible_band(grid, base: Pose2D, depth: float, half: float, *, rays: int = 3
     wx = base.x + dx[:, None] * t[None, :]
     wy = base.y + dy[:, None] * t[None, :]
     r, col = grid.world_to_cell(wx, wy)
-    inside = (r >= 0) & (r < grid.height) & (col >= 0) & (col < grid.width)
+    inside = grid.in_bounds(r, col)
     hit = np.zeros(wx.shape, bool)
     hit[inside] = occ[r[inside], col[inside]]
     hit &= t[None, :] <= reach[:, None]

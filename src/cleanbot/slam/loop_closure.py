@@ -320,19 +320,24 @@ class LoopCloser:
         self._pending.clear()
 
 
+def _oriented_world(oriented: tuple[np.ndarray, np.ndarray], pose
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """A node's points that have a facing normal, and those normals, in the world."""
+    p_body, n_body = oriented
+    ok = np.any(n_body != 0.0, axis=1)
+    return (transform_points(pose, p_body[ok]),
+            transform_points((0.0, 0.0, pose[2]), n_body[ok]))
+
+
 def _side_index(oriented: list[tuple[np.ndarray, np.ndarray]], poses: np.ndarray):
     """KD-tree of the nodes' points that have a normal, and those normals, in the world."""
     from scipy.spatial import cKDTree
 
-    pts, nrm = [], []
-    for (p_body, n_body), pose in zip(oriented, poses, strict=True):
-        ok = np.any(n_body != 0.0, axis=1)
-        pts.append(transform_points(pose, p_body[ok]))
-        nrm.append(transform_points((0.0, 0.0, pose[2]), n_body[ok]))
-    world = np.concatenate(pts) if pts else np.zeros((0, 2))
-    if len(world) == 0:
+    pairs = [_oriented_world(o, pose) for o, pose in zip(oriented, poses, strict=True)]
+    if not pairs or sum(len(p) for p, _ in pairs) == 0:
         return None
-    return cKDTree(world), np.concatenate(nrm)
+    return (cKDTree(np.concatenate([p for p, _ in pairs])),
+            np.concatenate([n for _, n in pairs]))
 
 
 def _opposite_share(side, oriented: tuple[np.ndarray, np.ndarray], pose: np.ndarray,
@@ -340,12 +345,9 @@ def _opposite_share(side, oriented: tuple[np.ndarray, np.ndarray], pose: np.ndar
     """Share of the scan points (at ``pose``) next to a submap point that face the other
     way (normals more than about 155° apart); 0 with fewer than 10 such pairs."""
     tree, normals = side
-    p_body, n_body = oriented
-    ok = np.any(n_body != 0.0, axis=1)
-    if np.count_nonzero(ok) < 10:
+    q, nq = _oriented_world(oriented, pose)
+    if len(q) < 10:
         return 0.0
-    q = transform_points(pose, p_body[ok])
-    nq = transform_points((0.0, 0.0, pose[2]), n_body[ok])
     dist, idx = tree.query(q, distance_upper_bound=radius)
     near = np.isfinite(dist)
     if np.count_nonzero(near) < 10:

@@ -414,16 +414,14 @@ def _objective(grid, ox, oy, res, px, py, x, mu, om, wp):
     for k in range(3):
         d[k] = x[k] - mu[k]
     d[2] = _wrap(d[2])
+    prior = 0.0
     for i in range(3):
-        od = 0.0
+        od = 0.0  # (Ω d)_i
         for j in range(3):
             od += om[i, j] * d[j]
             hm[i, j] = wp * hm[i, j] + om[i, j]
         g[i] = wp * g[i] + od
-    prior = 0.0
-    for i in range(3):
-        for j in range(3):
-            prior += d[i] * om[i, j] * d[j]
+        prior += d[i] * od
     return hm, g, wp * cost + prior, score
 
 
