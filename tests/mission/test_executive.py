@@ -29,6 +29,15 @@ def uninterrupted(tmp_path_factory):
     return out, ex, state
 
 
+def _true_coverage(ex, cleaned):
+    from cleanbot.exploration.evaluation import reachable_free
+    from cleanbot.mission.cleaning import true_floor_coverage
+
+    truth = ex.world.ground_truth_map(ex.grid.resolution, drop_as_occupied=True)
+    floor = reachable_free(truth, tuple(ex.state.start_pose[:2]))
+    return true_floor_coverage(ex.grid, cleaned, truth, floor, ex.robot)
+
+
 @pytest.mark.slow
 def test_mission_runs_end_to_end_and_writes_its_outputs(uninterrupted):
     out, ex, state = uninterrupted
@@ -40,6 +49,14 @@ def test_mission_runs_end_to_end_and_writes_its_outputs(uninterrupted):
     assert sorted(rep["rooms_cleaned"]) == ["east", "west"]
     for name in ("map.yaml", "map.pgm", "rooms.yaml", "map.png", "coverage.png", "run.gif"):
         assert (out / name).stat().st_size > 0, name
+    # the robot's own record of what it cleaned (along its estimated pose) and the
+    # measurement along the true path: near each other, and the report is the measurement
+    believed, measured = np.load(out / "cleaned.npy"), np.load(out / "cleaned_measured.npy")
+    assert believed.shape == measured.shape == ex.grid.shape
+    assert np.array_equal(measured, ex.measured.cleaned) and believed.sum() > 0
+    assert abs(int(believed.sum()) - int(measured.sum())) < 0.05 * measured.sum()
+    assert (believed & measured).sum() > 0.9 * measured.sum()
+    assert rep["coverage"] == round(_true_coverage(ex, measured), 4)
     # back at the dock
     home = np.array(state.start_pose[:2])
     assert np.hypot(*(np.array(state.true_pose[:2]) - home)) < 0.3
@@ -69,6 +86,7 @@ def test_interrupted_mission_resumes_without_recleaning(tmp_path, uninterrupted)
     saved = json.loads((tmp_path / "mission.json").read_text())
     assert saved["rooms_done"] == [first] and saved["flags"]["resumable"]
     cleaned_before = np.load(tmp_path / "cleaned.npy").sum()
+    measured_before = np.load(tmp_path / "cleaned_measured.npy")
     resumed = MissionExecutive.resume(tmp_path)
     state = resumed.run()
     assert state.status == "idle" and state.sessions == 2
@@ -77,6 +95,8 @@ def test_interrupted_mission_resumes_without_recleaning(tmp_path, uninterrupted)
     rep = json.loads((tmp_path / "report.json").read_text())
     cleaned = np.load(tmp_path / "cleaned.npy")
     assert cleaned.sum() > cleaned_before  # kept what was cleaned, and cleaned the rest
+    measured = np.load(tmp_path / "cleaned_measured.npy")
+    assert (measured >= measured_before).all() and measured.sum() > measured_before.sum()
     # the resumed session's simulator runs on the next seed, so the rooms cleaned after the
     # break are driven through other noise than in the uninterrupted run; measured with
     # seed 0: 0.881 resumed against 0.902 uninterrupted (its east room met fewer stuck
@@ -99,10 +119,12 @@ def test_unknown_room_lists_the_known_ones(tmp_path):
 
 def test_a_new_mission_does_not_take_an_earlier_ones_cleaning(tmp_path):
     np.save(tmp_path / "cleaned.npy", np.ones((4, 4), bool))
+    np.save(tmp_path / "cleaned_measured.npy", np.ones((4, 4), bool))
     ex = MissionExecutive(tmp_path, MissionParams(world=WORLD, record_bag=False))
     state = ex.run(stop=lambda s: True)  # pause at the first save point, before cleaning
     assert state.status == "paused" and state.step != "clean"
     assert not (tmp_path / "cleaned.npy").exists()
+    assert not (tmp_path / "cleaned_measured.npy").exists()
 
 
 def test_drop_offs_found_while_cleaning_are_kept_once():

@@ -1,5 +1,6 @@
 """Cleaning named rooms one after another: plan each room's zig-zag on what is still dirty,
-drive it, and measure what the cleaning strip really covered (from the true path)."""
+drive it, and track what the cleaning strip covered along the path the robot drove (as
+its pose source tells it; a mission measures the true path's cleaning beside it)."""
 
 from __future__ import annotations
 
@@ -123,8 +124,9 @@ def clean_rooms(nav, grid, robot, rooms: Sequence[tuple[str, np.ndarray]], *, cl
     """Clean ``rooms`` (name, map mask) in the given order with ``nav``.
 
     ``cleaned`` is the map-sized mask of cells already clean (updated by whoever tracks the
-    robot's real path, e.g. a :class:`~cleanbot.coverage.tracker.CoverageTracker` on the
-    navigator's control cycle); each room is planned on its cells that are still dirty, so
+    robot's path — along the pose the navigator drives on, which is all a robot knows —
+    e.g. a :class:`~cleanbot.coverage.tracker.CoverageTracker` on the navigator's control
+    cycle); each room is planned on its cells that are still dirty, so
     a resumed or repeated job does not clean twice. ``on_plan(plan)`` is called with each
     room's plan before it is driven, ``on_room(result)`` after each room. With a ``head``,
     the brushes are off on the way to each room's first lane and on along its route.

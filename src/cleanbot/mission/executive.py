@@ -32,6 +32,11 @@ from cleanbot.core.jit import compile_seconds
 __all__ = ["MissionParams", "MissionExecutive", "TRANSITIONS", "STATUS_OF_STEP",
            "merge_cliff_zones"]
 
+#: What the robot believes it cleaned (stamped along its estimated pose: its plans,
+#: mop-ups and resumes go by it) and what it really cleaned (along the simulator's true
+#: pose: the report's figures), both map-sized masks saved with the mission.
+CLEANED, MEASURED = "cleaned.npy", "cleaned_measured.npy"
+
 #: step → {outcome → next step}; "done" ends the mission.
 TRANSITIONS: dict[str, dict[str, str]] = {
     "explore": {"ok": "save_map", "partial": "save_map", "failed": "error"},
@@ -206,7 +211,8 @@ class MissionExecutive:
         self.state = state or MissionState(params=_params_dict(self.params))
         self.grid = None
         self.room_map = None
-        self.tracker = None
+        self.tracker = None  # what the robot believes it cleaned (its estimated pose)
+        self.measured = None  # what it really cleaned (the simulator's true pose)
         self.sim = None
         self.io = None
         self._stop = None
@@ -259,11 +265,12 @@ class MissionExecutive:
         if est is not None:
             s.estimated_pose = [est.x, est.y, est.theta]
         self._clock()
-        if self.tracker is not None:
-            buf = io.BytesIO()
-            np.save(buf, self.tracker.cleaned)
-            with atomic_open(self.out / "cleaned.npy", "wb") as fh:
-                fh.write(buf.getvalue())
+        for tracker, name in ((self.tracker, CLEANED), (self.measured, MEASURED)):
+            if tracker is not None:
+                buf = io.BytesIO()
+                np.save(buf, tracker.cleaned)
+                with atomic_open(self.out / name, "wb") as fh:
+                    fh.write(buf.getvalue())
         atomic_write_text(self.out / "mission.json", s.to_json())
 
     def _should_stop(self) -> bool:
@@ -297,7 +304,8 @@ class MissionExecutive:
         s.sessions += 1
         if s.sessions == 1:
             # a new mission in a folder an earlier one used: its cleaning is not ours
-            (self.out / "cleaned.npy").unlink(missing_ok=True)
+            for name in (CLEANED, MEASURED):
+                (self.out / name).unlink(missing_ok=True)
         start = Pose2D(*s.true_pose) if s.true_pose is not None else None
         self.sim = Simulator(self.world, self.robot, seed=self.params.seed + s.sessions - 1,
                              start=start, actors=self.params.actors)
@@ -429,26 +437,36 @@ class MissionExecutive:
 
     def _step_clean(self) -> str:
         from cleanbot.coverage.tracker import CoverageTracker
-        from cleanbot.mission.cleaning import CleaningHead, clean_rooms, cleaning_navigator
+        from cleanbot.mission.cleaning import (
+            CleaningHead,
+            clean_rooms,
+            cleaning_navigator,
+            zone_coverage,
+        )
 
         s = self.state
         if self._pose_source is None:
             self._step_localize()
-        self.tracker = CoverageTracker(self.grid, self.robot.cleaning_width)
-        saved = self.out / "cleaned.npy"
-        if saved.is_file():
-            prev = np.load(saved)
-            if prev.shape == self.tracker.cleaned.shape:
-                self.tracker.cleaned |= prev
-        tracker = self.tracker
+        # the robot plans, mops up and resumes on what it believes it cleaned, stamped
+        # along its estimated pose; the report measures what the true path cleaned
+        self.tracker = tracker = CoverageTracker(self.grid, self.robot.cleaning_width)
+        self.measured = measured = CoverageTracker(self.grid, self.robot.cleaning_width)
+        for t, name in ((tracker, CLEANED), (measured, MEASURED)):
+            saved = self.out / name
+            if saved.is_file():
+                prev = np.load(saved)
+                if prev.shape == t.cleaned.shape:
+                    t.cleaned |= prev
 
         head = CleaningHead()
 
         def on_cycle(nav, obs, pose):
-            if head.on:  # what is cleaned is measured from the real path
-                tracker.update(obs.pose.x, obs.pose.y, obs.time)
+            if head.on:
+                tracker.update(pose.x, pose.y, obs.time)
+                measured.update(obs.pose.x, obs.pose.y, obs.time)
             else:
                 tracker.lift()
+                measured.lift()
 
         nav, cparams = cleaning_navigator(self.io, self.grid, self.robot,
                                           keepout=self._keepout(), pose_source=self._pose_source)
@@ -476,7 +494,11 @@ class MissionExecutive:
             if not res.succeeded:
                 s.failures.append({"step": "clean", "room": res.name,
                                    "reason": res.error or ", ".join(res.reasons) or "incomplete"})
-            s.room_coverage[res.name] = round(res.coverage, 4)
+            # measured on the true path (``res.coverage`` is what the robot believes)
+            keep = self._keepout() + [z for z in nav.keepout_zones
+                                      if z.name.startswith(("cliff:", "bump"))]
+            s.room_coverage[res.name] = round(zone_coverage(
+                self.grid, masks[res.name], measured.cleaned, self.robot, keep), 4)
 
         def on_room(res):
             keep_cliffs()
@@ -497,6 +519,7 @@ class MissionExecutive:
             self._save_state()
 
         rooms = [(n, self.room_map.room_mask(n)) for n in list(s.rooms_todo)]
+        masks = dict(rooms)
         results = clean_rooms(nav, self.grid, self.robot, rooms, cleaned=tracker.cleaned,
                               keepout=self._keepout(), on_room=on_room, on_plan=on_plan,
                               head=head, params=cparams, on_retry=on_retry, tracker=tracker,
@@ -546,19 +569,19 @@ class MissionExecutive:
         """The figures of ``report.json``."""
         s = self.state
         total = on_map = None
-        if self.tracker is not None and self.grid is not None:
+        if self.measured is not None and self.grid is not None:
             from cleanbot.exploration.evaluation import reachable_free
             from cleanbot.mission.cleaning import true_floor_coverage, zone_coverage
 
             # of the true floor the robot can reach from its dock (stairs excluded) ...
             truth = self.world.ground_truth_map(self.grid.resolution, drop_as_occupied=True)
             floor = reachable_free(truth, tuple(s.start_pose[:2]))
-            total = round(true_floor_coverage(self.grid, self.tracker.cleaned, truth, floor,
+            total = round(true_floor_coverage(self.grid, self.measured.cleaned, truth, floor,
                                               self.robot), 4)
             # ... and of the free floor of the robot's own map, outside no-go zones and
             # the drop-offs it found
             on_map = round(zone_coverage(self.grid, self.grid.free_mask(),
-                                         self.tracker.cleaned, self.robot, self._keepout()), 4)
+                                         self.measured.cleaned, self.robot, self._keepout()), 4)
         return {
             "world": self.params.world,
             "seed": self.params.seed,
@@ -594,7 +617,7 @@ class MissionExecutive:
         atomic_write_text(self.out / "report.json", json.dumps(rep, indent=2))
         from cleanbot.viz.mission import save_mission_pictures
 
-        save_mission_pictures(self.out, self.grid, self.room_map, self.tracker,
+        save_mission_pictures(self.out, self.grid, self.room_map, self.measured,
                               np.asarray(self.io.path), self.io.frames)
 
 
