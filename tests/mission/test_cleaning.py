@@ -141,6 +141,23 @@ def test_the_guarded_map_leaves_the_middle_of_a_long_wall_alone():
     assert not grown[6:12, 4:66].any()  # along the wall: nothing
     assert grown[14:17, 34:37].sum() == 8  # the leg, one cell all round
     assert grown[6:12, 0:4].any() and grown[6:12, 66:70].any()  # both wall ends
+    # lengthened by a cell, with its corners; not thickened where it ends
+    assert np.array_equal(np.flatnonzero(grown[:, 1]), [7, 8, 9, 10])
+    assert np.array_equal(np.flatnonzero(grown[:, 68]), [7, 8, 9, 10])
+    assert not grown[:, 2:68][:14].any() and grown[:12].sum() == 8
+
+
+def test_the_guarded_map_grows_a_wall_corner_outwards():
+    from cleanbot.mission.cleaning import guarded_map
+
+    data = np.zeros((40, 40), np.int8)
+    data[5:7, 5:35] = 100  # an L of walls 10 cm thick, 1.5 m long (0.29 m², not small)
+    data[5:35, 5:7] = 100
+    out = guarded_map(OccupancyGrid(data, 0.05))
+    grown = (out.data == 100) & (data != 100)
+    assert grown[4, 4]  # the outer corner, diagonally
+    assert not grown[7:34, 7].any() and not grown[7, 7:34].any()  # not the inner faces
+    assert grown[5:7, 35].all() and grown[35, 5:7].all()  # both ends lengthened
 
 
 def test_the_cleaning_navigator_keeps_one_margin_on_the_estimate_and_more_in_the_plan_on_truth():

@@ -277,11 +277,15 @@ def guarded_map(grid, *, small_area: float = 0.25):
 
     A SLAM map places a long wall to the millimetre where the lidar sees it (and a pose
     aligned on it is as good), but a table leg seen from a few sides, a small table or
-    the end of a wall (a door jamb) may sit a cell off. Grown are the obstacles of at
-    most ``small_area`` m² (8-connected occupied cells) and the convex ends and corners
-    of larger ones: occupied cells with five or more free cells among their eight
+    the end of a wall (a door jamb) may sit a cell off. Grown all round are the obstacles
+    of at most ``small_area`` m² (8-connected occupied cells). The convex ends and corners
+    of larger ones — occupied cells with five or more free cells among their eight
     neighbours and at most two occupied side neighbours, not on opposite sides (the
-    middle of a wall one cell thick is not an end).
+    middle of a wall one cell thick is not an end) — grow outwards only: into the free
+    neighbours within about 50° of the direction from the occupied cells around them (5 × 5)
+    to the end. A wall is lengthened by a cell, not thickened where it ends, since its
+    faces are placed as surely there as along the rest of it (a robot cleaning along a
+    wall up to a door keeps to it to the end).
 
     >>> from cleanbot.maps.grid import OccupancyGrid
     >>> d = np.zeros((7, 9), np.int8); d[3, 2] = 100        # a leg
@@ -289,11 +293,11 @@ def guarded_map(grid, *, small_area: float = 0.25):
     >>> g = guarded_map(OccupancyGrid(d, 0.05), small_area=0.01)
     >>> (g.data == 100).astype(int)
     array([[0, 0, 0, 0, 0, 1, 1, 1, 0],
-           [0, 0, 0, 0, 0, 1, 1, 1, 0],
-           [0, 1, 1, 1, 0, 1, 1, 1, 0],
+           [0, 0, 0, 0, 0, 0, 1, 0, 0],
            [0, 1, 1, 1, 0, 0, 1, 0, 0],
-           [0, 1, 1, 1, 0, 1, 1, 1, 0],
-           [0, 0, 0, 0, 0, 1, 1, 1, 0],
+           [0, 1, 1, 1, 0, 0, 1, 0, 0],
+           [0, 1, 1, 1, 0, 0, 1, 0, 0],
+           [0, 0, 0, 0, 0, 0, 1, 0, 0],
            [0, 0, 0, 0, 0, 1, 1, 1, 0]])
     """
     from scipy import ndimage
@@ -313,9 +317,24 @@ def guarded_map(grid, *, small_area: float = 0.25):
     north, south = o[2:, 1:-1], o[:-2, 1:-1]
     east, west = o[1:-1, 2:], o[1:-1, :-2]
     sides = north.astype(int) + south + east + west
-    end = occ & (free_near >= 5) & (sides <= 2) & ~(north & south) & ~(east & west)
-    seeds = small | end
-    add = ndimage.binary_dilation(seeds, structure=ring) & free
+    end = occ & (free_near >= 5) & (sides <= 2) & ~(north & south) & ~(east & west) & ~small
+    add = ndimage.binary_dilation(small, structure=ring)
+    # outwards from each end: away from the mean offset of the occupied cells around it
+    k = np.arange(-2, 3, dtype=float)
+    occ_f = occ.astype(float)
+    er, ec = np.nonzero(end)
+    n = ndimage.correlate(occ_f, np.ones((5, 5)), mode="constant")[er, ec]  # >= 1: itself
+    dr = -ndimage.correlate(occ_f, np.repeat(k[:, None], 5, axis=1), mode="constant")[er, ec] / n
+    dc = -ndimage.correlate(occ_f, np.repeat(k[None, :], 5, axis=0), mode="constant")[er, ec] / n
+    norm = np.hypot(dr, dc)
+    h, w = occ.shape
+    for oy, ox in ((-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)):
+        cos = (dr * oy + dc * ox) / np.maximum(norm * math.hypot(oy, ox), 1e-12)
+        pick = (cos >= 0.6) | (norm < 1e-6)  # no direction to tell: all round
+        r, c = er[pick] + oy, ec[pick] + ox
+        inside = (r >= 0) & (r < h) & (c >= 0) & (c < w)
+        add[r[inside], c[inside]] = True
+    add &= free
     data = grid.data.copy()
     data[add] = 100
     return OccupancyGrid(data, grid.resolution, grid.origin)
