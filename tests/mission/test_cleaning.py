@@ -3,10 +3,12 @@
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from cleanbot.core.geometry import Pose2D
+from cleanbot.coverage.planner import CoverageParams
 from cleanbot.coverage.tracker import CoverageTracker
 from cleanbot.maps.grid import OccupancyGrid
 from cleanbot.mission.cleaning import clean_rooms
@@ -172,9 +174,10 @@ def test_the_cleaning_navigator_keeps_one_margin_on_the_estimate_and_more_in_the
     io = SimpleNamespace()
     nav, params = cleaning_navigator(io, grid, ROBOT, pose_source=SimpleNamespace())
     assert nav.controller.params.footprint_margin == params.clearance_margin == 0.005
+    assert params.overlap == pytest.approx(CoverageParams().overlap + 0.02)  # lanes overlap more
     assert nav.params.footprint_margin == 0.005
     assert np.array_equal(nav.grid.data, guarded_map(grid).data)
     nav, params = cleaning_navigator(io, grid, ROBOT)
     assert nav.controller.params.footprint_margin == 0.004
-    assert params.clearance_margin == 0.008
+    assert params.clearance_margin == 0.008 and params.overlap == CoverageParams().overlap
     assert nav.grid is grid
