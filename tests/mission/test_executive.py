@@ -106,6 +106,20 @@ def test_interrupted_mission_resumes_without_recleaning(tmp_path, uninterrupted)
         MissionExecutive.resume(tmp_path)  # finished: nothing to resume
 
 
+@pytest.mark.slow
+def test_a_mission_saved_with_one_record_of_the_cleaning_resumes_measuring_from_it(tmp_path):
+    # before the robot's own record and the measurement were kept apart, cleaned.npy was
+    # stamped along the true path: a resume takes it as the measurement too
+    ex = MissionExecutive(tmp_path, MissionParams(world=WORLD, seed=0, record_bag=False))
+    ex.run(stop=lambda s: len(s.rooms_done) == 1)
+    old = np.load(tmp_path / "cleaned_measured.npy")
+    np.save(tmp_path / "cleaned.npy", old)
+    (tmp_path / "cleaned_measured.npy").unlink()
+    MissionExecutive.resume(tmp_path).run()
+    measured = np.load(tmp_path / "cleaned_measured.npy")
+    assert (measured >= old).all() and measured.sum() > old.sum()
+
+
 def test_resume_of_a_folder_without_a_mission_is_a_clear_error(tmp_path):
     with pytest.raises(ConfigError, match="no mission"):
         MissionExecutive.resume(tmp_path)

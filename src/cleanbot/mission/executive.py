@@ -451,7 +451,9 @@ class MissionExecutive:
         # along its estimated pose; the report measures what the true path cleaned
         self.tracker = tracker = CoverageTracker(self.grid, self.robot.cleaning_width)
         self.measured = measured = CoverageTracker(self.grid, self.robot.cleaning_width)
-        for t, name in ((tracker, CLEANED), (measured, MEASURED)):
+        # (a mission saved before the two were kept has only the one, from the true path)
+        both = (self.out / MEASURED).is_file()
+        for t, name in ((tracker, CLEANED), (measured, MEASURED if both else CLEANED)):
             saved = self.out / name
             if saved.is_file():
                 prev = np.load(saved)
