@@ -120,6 +120,18 @@ def test_a_mission_saved_with_one_record_of_the_cleaning_resumes_measuring_from_
     assert (measured >= old).all() and measured.sum() > old.sum()
 
 
+@pytest.mark.slow
+def test_a_mission_resumed_on_its_way_home_reports_what_it_cleaned(tmp_path):
+    ex = MissionExecutive(tmp_path, MissionParams(world=WORLD, seed=0, record_bag=False))
+    assert ex.run(stop=lambda s: s.step == "return").status == "paused"
+    measured = np.load(tmp_path / "cleaned_measured.npy")
+    resumed = MissionExecutive.resume(tmp_path)
+    assert resumed.run().status == "idle"
+    rep = json.loads((tmp_path / "report.json").read_text())
+    assert rep["coverage"] is not None and rep["coverage"] > 0.5
+    assert rep["coverage"] == round(_true_coverage(resumed, measured), 4)
+
+
 def test_resume_of_a_folder_without_a_mission_is_a_clear_error(tmp_path):
     with pytest.raises(ConfigError, match="no mission"):
         MissionExecutive.resume(tmp_path)

@@ -435,6 +435,18 @@ class MissionExecutive:
         zones = list(self.room_map.keepout_zones()) if self.room_map is not None else []
         return zones + [np.asarray(z, float) for z in self.state.cliff_zones]
 
+    def _saved_cleaning(self, measured: bool) -> np.ndarray | None:
+        """The robot's saved record of what it cleaned, or (``measured``) the saved
+        measurement along the true path; ``None`` when there is none for this map."""
+        name = MEASURED if measured else CLEANED
+        if measured and not (self.out / name).is_file():
+            name = CLEANED  # saved before the two were kept: it was the true path's then
+        path = self.out / name
+        if self.grid is None or not path.is_file():
+            return None
+        prev = np.load(path)
+        return prev if prev.shape == self.grid.shape else None
+
     def _step_clean(self) -> str:
         from cleanbot.coverage.tracker import CoverageTracker
         from cleanbot.mission.cleaning import (
@@ -451,14 +463,10 @@ class MissionExecutive:
         # along its estimated pose; the report measures what the true path cleaned
         self.tracker = tracker = CoverageTracker(self.grid, self.robot.cleaning_width)
         self.measured = measured = CoverageTracker(self.grid, self.robot.cleaning_width)
-        # (a mission saved before the two were kept has only the one, from the true path)
-        both = (self.out / MEASURED).is_file()
-        for t, name in ((tracker, CLEANED), (measured, MEASURED if both else CLEANED)):
-            saved = self.out / name
-            if saved.is_file():
-                prev = np.load(saved)
-                if prev.shape == t.cleaned.shape:
-                    t.cleaned |= prev
+        for t, measure in ((tracker, False), (measured, True)):
+            prev = self._saved_cleaning(measure)
+            if prev is not None:
+                t.cleaned |= prev
 
         head = CleaningHead()
 
@@ -571,19 +579,22 @@ class MissionExecutive:
         """The figures of ``report.json``."""
         s = self.state
         total = on_map = None
-        if self.measured is not None and self.grid is not None:
+        # a mission resumed after its cleaning has only the saved measurement
+        cleaned = self.measured.cleaned if self.measured is not None \
+            else self._saved_cleaning(measured=True)
+        if cleaned is not None and self.grid is not None:
             from cleanbot.exploration.evaluation import reachable_free
             from cleanbot.mission.cleaning import true_floor_coverage, zone_coverage
 
             # of the true floor the robot can reach from its dock (stairs excluded) ...
             truth = self.world.ground_truth_map(self.grid.resolution, drop_as_occupied=True)
             floor = reachable_free(truth, tuple(s.start_pose[:2]))
-            total = round(true_floor_coverage(self.grid, self.measured.cleaned, truth, floor,
+            total = round(true_floor_coverage(self.grid, cleaned, truth, floor,
                                               self.robot), 4)
             # ... and of the free floor of the robot's own map, outside no-go zones and
             # the drop-offs it found
             on_map = round(zone_coverage(self.grid, self.grid.free_mask(),
-                                         self.measured.cleaned, self.robot, self._keepout()), 4)
+                                         cleaned, self.robot, self._keepout()), 4)
         return {
             "world": self.params.world,
             "seed": self.params.seed,
