@@ -29,6 +29,13 @@ def uninterrupted(tmp_path_factory):
     return out, ex, state
 
 
+def _measured(out):
+    # cleaned_measured.npy holds when each cell was first cleaned (NaN: not cleaned)
+    times = np.load(out / "cleaned_measured.npy")
+    assert times.dtype == float
+    return ~np.isnan(times)
+
+
 def _true_coverage(ex, cleaned):
     from cleanbot.exploration.evaluation import reachable_free
     from cleanbot.mission.cleaning import true_floor_coverage
@@ -51,7 +58,7 @@ def test_mission_runs_end_to_end_and_writes_its_outputs(uninterrupted):
         assert (out / name).stat().st_size > 0, name
     # the robot's own record of what it cleaned (along its estimated pose) and the
     # measurement along the true path: near each other, and the report is the measurement
-    believed, measured = np.load(out / "cleaned.npy"), np.load(out / "cleaned_measured.npy")
+    believed, measured = np.load(out / "cleaned.npy"), _measured(out)
     assert believed.shape == measured.shape == ex.grid.shape
     assert np.array_equal(measured, ex.measured.cleaned) and believed.sum() > 0
     assert abs(int(believed.sum()) - int(measured.sum())) < 0.05 * measured.sum()
@@ -86,7 +93,8 @@ def test_interrupted_mission_resumes_without_recleaning(tmp_path, uninterrupted)
     saved = json.loads((tmp_path / "mission.json").read_text())
     assert saved["rooms_done"] == [first] and saved["flags"]["resumable"]
     cleaned_before = np.load(tmp_path / "cleaned.npy").sum()
-    measured_before = np.load(tmp_path / "cleaned_measured.npy")
+    times_before = np.load(tmp_path / "cleaned_measured.npy")
+    measured_before = ~np.isnan(times_before)
     resumed = MissionExecutive.resume(tmp_path)
     state = resumed.run()
     assert state.status == "idle" and state.sessions == 2
@@ -95,8 +103,12 @@ def test_interrupted_mission_resumes_without_recleaning(tmp_path, uninterrupted)
     rep = json.loads((tmp_path / "report.json").read_text())
     cleaned = np.load(tmp_path / "cleaned.npy")
     assert cleaned.sum() > cleaned_before  # kept what was cleaned, and cleaned the rest
-    measured = np.load(tmp_path / "cleaned_measured.npy")
+    measured = _measured(tmp_path)
     assert (measured >= measured_before).all() and measured.sum() > measured_before.sum()
+    # the heat-map's times: kept from the first session, later ones after its end
+    times = np.load(tmp_path / "cleaned_measured.npy")
+    assert np.array_equal(times[measured_before], times_before[measured_before])
+    assert (times[measured & ~measured_before] >= paused.sim_time_s - 1e-6).all()
     # the resumed session's simulator runs on the next seed, so the rooms cleaned after the
     # break are driven through other noise than in the uninterrupted run; measured with
     # seed 0: 0.881 resumed against 0.902 uninterrupted (its east room met fewer stuck
@@ -112,11 +124,11 @@ def test_a_mission_saved_with_one_record_of_the_cleaning_resumes_measuring_from_
     # stamped along the true path: a resume takes it as the measurement too
     ex = MissionExecutive(tmp_path, MissionParams(world=WORLD, seed=0, record_bag=False))
     ex.run(stop=lambda s: len(s.rooms_done) == 1)
-    old = np.load(tmp_path / "cleaned_measured.npy")
+    old = _measured(tmp_path)
     np.save(tmp_path / "cleaned.npy", old)
     (tmp_path / "cleaned_measured.npy").unlink()
     MissionExecutive.resume(tmp_path).run()
-    measured = np.load(tmp_path / "cleaned_measured.npy")
+    measured = _measured(tmp_path)
     assert (measured >= old).all() and measured.sum() > old.sum()
 
 
@@ -124,7 +136,7 @@ def test_a_mission_saved_with_one_record_of_the_cleaning_resumes_measuring_from_
 def test_a_mission_resumed_on_its_way_home_reports_what_it_cleaned(tmp_path):
     ex = MissionExecutive(tmp_path, MissionParams(world=WORLD, seed=0, record_bag=False))
     assert ex.run(stop=lambda s: s.step == "return").status == "paused"
-    measured = np.load(tmp_path / "cleaned_measured.npy")
+    measured = _measured(tmp_path)
     resumed = MissionExecutive.resume(tmp_path)
     assert resumed.run().status == "idle"
     rep = json.loads((tmp_path / "report.json").read_text())

@@ -33,8 +33,9 @@ __all__ = ["MissionParams", "MissionExecutive", "TRANSITIONS", "STATUS_OF_STEP",
            "merge_cliff_zones"]
 
 #: What the robot believes it cleaned (stamped along its estimated pose: its plans,
-#: mop-ups and resumes go by it) and what it really cleaned (along the simulator's true
-#: pose: the report's figures), both map-sized masks saved with the mission.
+#: mop-ups and resumes go by it; a map-sized mask) and what it really cleaned (along the
+#: simulator's true pose: the report's figures and the heat-map; when each cell was first
+#: cleaned, in mission seconds, NaN where not yet), both saved with the mission.
 CLEANED, MEASURED = "cleaned.npy", "cleaned_measured.npy"
 
 #: step → {outcome → next step}; "done" ends the mission.
@@ -265,12 +266,17 @@ class MissionExecutive:
         if est is not None:
             s.estimated_pose = [est.x, est.y, est.theta]
         self._clock()
-        for tracker, name in ((self.tracker, CLEANED), (self.measured, MEASURED)):
-            if tracker is not None:
-                buf = io.BytesIO()
-                np.save(buf, tracker.cleaned)
-                with atomic_open(self.out / name, "wb") as fh:
-                    fh.write(buf.getvalue())
+        records = []
+        if self.tracker is not None:
+            records.append((CLEANED, self.tracker.cleaned))
+        if self.measured is not None:
+            m = self.measured
+            records.append((MEASURED, np.where(m.cleaned, np.nan_to_num(m.first_time), np.nan)))
+        for name, data in records:
+            buf = io.BytesIO()
+            np.save(buf, data)
+            with atomic_open(self.out / name, "wb") as fh:
+                fh.write(buf.getvalue())
         atomic_write_text(self.out / "mission.json", s.to_json())
 
     def _should_stop(self) -> bool:
@@ -435,9 +441,10 @@ class MissionExecutive:
         zones = list(self.room_map.keepout_zones()) if self.room_map is not None else []
         return zones + [np.asarray(z, float) for z in self.state.cliff_zones]
 
-    def _saved_cleaning(self, measured: bool) -> np.ndarray | None:
-        """The robot's saved record of what it cleaned, or (``measured``) the saved
-        measurement along the true path; ``None`` when there is none for this map."""
+    def _saved_record(self, measured: bool) -> np.ndarray | None:
+        """The robot's saved record of what it cleaned (a mask), or (``measured``) the
+        saved measurement along the true path (first-cleaned times, or a mask if saved
+        before they were kept); ``None`` when there is none for this map."""
         name = MEASURED if measured else CLEANED
         if measured and not (self.out / name).is_file():
             name = CLEANED  # saved before the two were kept: it was the true path's then
@@ -446,6 +453,11 @@ class MissionExecutive:
             return None
         prev = np.load(path)
         return prev if prev.shape == self.grid.shape else None
+
+    def _saved_cleaning(self, measured: bool) -> np.ndarray | None:
+        """:meth:`_saved_record` as a mask of the cells cleaned."""
+        rec = self._saved_record(measured)
+        return rec if rec is None or rec.dtype == bool else ~np.isnan(rec)
 
     def _step_clean(self) -> str:
         from cleanbot.coverage.tracker import CoverageTracker
@@ -463,17 +475,22 @@ class MissionExecutive:
         # along its estimated pose; the report measures what the true path cleaned
         self.tracker = tracker = CoverageTracker(self.grid, self.robot.cleaning_width)
         self.measured = measured = CoverageTracker(self.grid, self.robot.cleaning_width)
-        for t, measure in ((tracker, False), (measured, True)):
-            prev = self._saved_cleaning(measure)
-            if prev is not None:
-                t.cleaned |= prev
+        prev = self._saved_cleaning(measured=False)
+        if prev is not None:
+            tracker.cleaned |= prev
+        prev = self._saved_record(measured=True)
+        if prev is not None:  # with the times of earlier sessions, for the heat-map
+            done = prev if prev.dtype == bool else ~np.isnan(prev)
+            measured.cleaned |= done
+            measured.first_time[done] = 0.0 if prev.dtype == bool else prev[done]
 
         head = CleaningHead()
 
         def on_cycle(nav, obs, pose):
             if head.on:
-                tracker.update(pose.x, pose.y, obs.time)
-                measured.update(obs.pose.x, obs.pose.y, obs.time)
+                now = self._sim_before + obs.time  # mission time, over all sessions
+                tracker.update(pose.x, pose.y, now)
+                measured.update(obs.pose.x, obs.pose.y, now)
             else:
                 tracker.lift()
                 measured.lift()
