@@ -13,7 +13,7 @@ import numpy as np
 from cleanbot.core.errors import CleanbotError
 
 __all__ = ["RoomResult", "CleaningHead", "zone_coverage", "true_floor_coverage", "clean_rooms",
-           "open_spot", "still_to_clean", "cleaning_navigator", "guarded_map"]
+           "open_spot", "still_to_clean", "cleaning_navigator", "guarded_map", "marked_keepout"]
 
 
 class CleaningHead:
@@ -189,8 +189,7 @@ def _clean_room(nav, grid, robot, res: RoomResult, mask, cleaned, keepout, on_pl
     from cleanbot.mission.coverage_execution import execute_plan, try_drive
 
     # the drop-offs and bumps the navigator marked while cleaning the rooms before count
-    keepout = list(keepout) + [z for z in getattr(nav, "keepout_zones", ())
-                               if z.name.startswith(("cliff:", "bump"))]
+    keepout = marked_keepout(nav, keepout)
     try:
         start = nav.pose if nav.pose is not None else None
         todo = still_to_clean(mask, cleaned, robot.cleaning_width / grid.resolution)
@@ -219,6 +218,13 @@ def _clean_room(nav, grid, robot, res: RoomResult, mask, cleaned, keepout, on_pl
         res.reasons = list(run.reasons)
         res.distance = run.distance
     res.coverage = zone_coverage(grid, mask, cleaned, robot, keepout)
+
+
+def marked_keepout(nav, keepout=()) -> list:
+    """``keepout`` and the drop-offs and bumps ``nav`` has marked since (its keepout
+    zones named ``cliff:…`` and ``bump…``): what a room's cleaning leaves out."""
+    return list(keepout) + [z for z in getattr(nav, "keepout_zones", ())
+                            if z.name.startswith(("cliff:", "bump"))]
 
 
 def cleaning_navigator(robot_io, grid, robot, *, keepout=(), pose_source=None,

@@ -441,23 +441,25 @@ class MissionExecutive:
         zones = list(self.room_map.keepout_zones()) if self.room_map is not None else []
         return zones + [np.asarray(z, float) for z in self.state.cliff_zones]
 
-    def _saved_record(self, measured: bool) -> np.ndarray | None:
-        """The robot's saved record of what it cleaned (a mask), or (``measured``) the
-        saved measurement along the true path (first-cleaned times, or a mask if saved
-        before they were kept); ``None`` when there is none for this map."""
-        name = MEASURED if measured else CLEANED
-        if measured and not (self.out / name).is_file():
-            name = CLEANED  # saved before the two were kept: it was the true path's then
+    def _saved(self, name: str) -> np.ndarray | None:
+        """The array saved as ``name`` for this map, if any."""
         path = self.out / name
         if self.grid is None or not path.is_file():
             return None
         prev = np.load(path)
         return prev if prev.shape == self.grid.shape else None
 
-    def _saved_cleaning(self, measured: bool) -> np.ndarray | None:
-        """:meth:`_saved_record` as a mask of the cells cleaned."""
-        rec = self._saved_record(measured)
-        return rec if rec is None or rec.dtype == bool else ~np.isnan(rec)
+    def _saved_first_times(self) -> np.ndarray | None:
+        """When the true path first cleaned each cell (NaN: not yet), as saved. A mission
+        saved before the times were kept has a mask there (its cells count as cleaned at
+        time 0), or before the two records were kept only ``cleaned.npy``, which was then
+        stamped along the true path."""
+        times = self._saved(MEASURED)
+        if times is None and not (self.out / MEASURED).is_file():
+            times = self._saved(CLEANED)
+        if times is not None and times.dtype == bool:
+            times = np.where(times, 0.0, np.nan)
+        return times
 
     def _step_clean(self) -> str:
         from cleanbot.coverage.tracker import CoverageTracker
@@ -465,6 +467,7 @@ class MissionExecutive:
             CleaningHead,
             clean_rooms,
             cleaning_navigator,
+            marked_keepout,
             zone_coverage,
         )
 
@@ -475,14 +478,14 @@ class MissionExecutive:
         # along its estimated pose; the report measures what the true path cleaned
         self.tracker = tracker = CoverageTracker(self.grid, self.robot.cleaning_width)
         self.measured = measured = CoverageTracker(self.grid, self.robot.cleaning_width)
-        prev = self._saved_cleaning(measured=False)
+        prev = self._saved(CLEANED)
         if prev is not None:
             tracker.cleaned |= prev
-        prev = self._saved_record(measured=True)
-        if prev is not None:  # with the times of earlier sessions, for the heat-map
-            done = prev if prev.dtype == bool else ~np.isnan(prev)
+        times = self._saved_first_times()
+        if times is not None:  # with the times of earlier sessions, for the heat-map
+            done = ~np.isnan(times)
             measured.cleaned |= done
-            measured.first_time[done] = 0.0 if prev.dtype == bool else prev[done]
+            measured.first_time[done] = times[done]
 
         head = CleaningHead()
 
@@ -522,10 +525,9 @@ class MissionExecutive:
                 s.failures.append({"step": "clean", "room": res.name,
                                    "reason": res.error or ", ".join(res.reasons) or "incomplete"})
             # measured on the true path (``res.coverage`` is what the robot believes)
-            keep = self._keepout() + [z for z in nav.keepout_zones
-                                      if z.name.startswith(("cliff:", "bump"))]
             s.room_coverage[res.name] = round(zone_coverage(
-                self.grid, masks[res.name], measured.cleaned, self.robot, keep), 4)
+                self.grid, masks[res.name], measured.cleaned, self.robot,
+                marked_keepout(nav, self._keepout())), 4)
 
         def on_room(res):
             keep_cliffs()
@@ -597,8 +599,11 @@ class MissionExecutive:
         s = self.state
         total = on_map = None
         # a mission resumed after its cleaning has only the saved measurement
-        cleaned = self.measured.cleaned if self.measured is not None \
-            else self._saved_cleaning(measured=True)
+        if self.measured is not None:
+            cleaned = self.measured.cleaned
+        else:
+            times = self._saved_first_times()
+            cleaned = None if times is None else ~np.isnan(times)
         if cleaned is not None and self.grid is not None:
             from cleanbot.exploration.evaluation import reachable_free
             from cleanbot.mission.cleaning import true_floor_coverage, zone_coverage

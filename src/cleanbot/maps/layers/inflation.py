@@ -83,12 +83,26 @@ def edge_inflation_cost(
     [254, 253, 253, 228]
     """
     d = np.asarray(distance_m, float)
-    with np.errstate(invalid="ignore"):
-        cost = ((INSCRIBED_INFLATED_OBSTACLE - 1)
-                * np.exp(-cost_scaling_factor * (np.nan_to_num(d) - inscribed_radius)))
-    out = np.minimum(cost, INSCRIBED_INFLATED_OBSTACLE - 1).astype(np.uint8)
-    out[np.nan_to_num(d, nan=np.inf) <= inscribed_radius] = INSCRIBED_INFLATED_OBSTACLE
-    out[np.isnan(d)] = LETHAL_OBSTACLE
+    return _edge_cost_array(np.ascontiguousarray(d.ravel()), float(inscribed_radius),
+                            float(cost_scaling_factor)).reshape(d.shape)
+
+
+@njit(cache=True)
+def _edge_cost(de, inscribed, k):
+    """The cost at ``de`` m from the nearest edge of a lethal cell (``nan``: on it)."""
+    if math.isnan(de):
+        return LETHAL_OBSTACLE
+    if de <= inscribed:
+        return INSCRIBED_INFLATED_OBSTACLE
+    top = INSCRIBED_INFLATED_OBSTACLE - 1
+    return int(min(top * math.exp(-k * (de - inscribed)), top))
+
+
+@njit(cache=True)
+def _edge_cost_array(de, inscribed, k):
+    out = np.empty(de.shape[0], np.uint8)
+    for i in range(de.shape[0]):
+        out[i] = _edge_cost(de[i], inscribed, k)
     return out
 
 
@@ -247,7 +261,6 @@ def _edge_costs(d, ir, ic, r0, r1, c0, c1, resolution, inscribed, k, max_cells):
     ``ic`` of the window: lethal where ``d`` is 0, free beyond ``max_cells``, else the
     cost at the distance to that cell's nearest edge."""
     out = np.empty((r1 - r0, c1 - c0), np.uint8)
-    top = INSCRIBED_INFLATED_OBSTACLE - 1
     for r in range(r0, r1):
         for c in range(c0, c1):
             if d[r, c] == 0.0:
@@ -255,11 +268,8 @@ def _edge_costs(d, ir, ic, r0, r1, c0, c1, resolution, inscribed, k, max_cells):
             elif d[r, c] > max_cells:
                 cost = FREE_SPACE
             else:
-                de = math.hypot(max(abs(ir[r, c] - r) - 0.5, 0.0),
-                                max(abs(ic[r, c] - c) - 0.5, 0.0)) * resolution
-                if de <= inscribed:
-                    cost = INSCRIBED_INFLATED_OBSTACLE
-                else:
-                    cost = int(min(top * math.exp(-k * (de - inscribed)), top))
+                cost = _edge_cost(math.hypot(max(abs(ir[r, c] - r) - 0.5, 0.0),
+                                             max(abs(ic[r, c] - c) - 0.5, 0.0)) * resolution,
+                                  inscribed, k)
             out[r - r0, c - c0] = cost
     return out
