@@ -7,6 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from cleanbot.core.errors import ConfigError
 from cleanbot.core.geometry import Pose2D
 from cleanbot.coverage.planner import CoverageParams
 from cleanbot.coverage.tracker import CoverageTracker
@@ -160,6 +161,24 @@ def test_the_guarded_map_grows_a_wall_corner_outwards():
     assert grown[4, 4]  # the outer corner, diagonally
     assert not grown[7:34, 7].any() and not grown[7, 7:34].any()  # not the inner faces
     assert grown[5:7, 35].all() and grown[35, 5:7].all()  # both ends lengthened
+
+
+def test_the_guarded_map_grows_obstacles_only_where_scans_hit():
+    from cleanbot.mission.cleaning import guarded_map
+
+    data = np.zeros((12, 70), np.int8)
+    data[4, 4] = 100  # a leg; scans also hit the cells east and north-east of it
+    data[8:10, 10:68] = 100  # a wall (0.29 m²): its west end was hit just beyond, not its east
+    hits = (data == 100) * 9
+    hits[4, 5], hits[5, 5], hits[0, 0], hits[8, 9] = 2, 1, 3, 1  # (0, 0): nothing there
+    grid = OccupancyGrid(data, 0.05)
+    grown = (guarded_map(grid, hits=hits).data == 100) & (data != 100)
+    assert np.array_equal(np.argwhere(grown), [[4, 5], [5, 5], [8, 9]])
+    without = (guarded_map(grid).data == 100) & (data != 100)  # no hits: the geometry alone
+    assert without[3:6, 3:6].sum() == 8 and without[7:11, 68].all() and without[7:11, 9].all()
+    assert not without[:, 11:67].any()
+    with pytest.raises(ConfigError):
+        guarded_map(grid, hits=hits[:5])
 
 
 def test_the_cleaning_navigator_keeps_one_margin_on_the_estimate_and_more_in_the_plan_on_truth():

@@ -64,6 +64,12 @@ def test_mission_runs_end_to_end_and_writes_its_outputs(uninterrupted):
     assert abs(int(believed.sum()) - int(measured.sum())) < 0.05 * measured.sum()
     assert (believed & measured).sum() > 0.9 * measured.sum()
     assert rep["coverage"] == round(_true_coverage(ex, measured), 4)
+    # how many scans hit each map cell, saved with the map for the cleaning's guard: all
+    # the occupied cells, and few of the free ones
+    hits = np.load(out / "map_hits.npy")
+    assert hits.shape == ex.grid.shape and np.array_equal(hits, ex.hits)
+    assert (hits[ex.grid.occupied_mask()] > 0).all()
+    assert 0 < (hits[ex.grid.free_mask()] > 0).mean() < 0.1
     # back at the dock
     home = np.array(state.start_pose[:2])
     assert np.hypot(*(np.array(state.true_pose[:2]) - home)) < 0.3
@@ -96,6 +102,7 @@ def test_interrupted_mission_resumes_without_recleaning(tmp_path, uninterrupted)
     times_before = np.load(tmp_path / "cleaned_measured.npy")
     measured_before = ~np.isnan(times_before)
     resumed = MissionExecutive.resume(tmp_path)
+    assert np.array_equal(resumed.hits, np.load(tmp_path / "map_hits.npy"))
     state = resumed.run()
     assert state.status == "idle" and state.sessions == 2
     assert sorted(state.rooms_done) == ["east", "west"]  # each room once
@@ -158,11 +165,14 @@ def test_unknown_room_lists_the_known_ones(tmp_path):
 def test_a_new_mission_does_not_take_an_earlier_ones_cleaning(tmp_path):
     np.save(tmp_path / "cleaned.npy", np.ones((4, 4), bool))
     np.save(tmp_path / "cleaned_measured.npy", np.ones((4, 4), bool))
+    np.save(tmp_path / "map_hits.npy", np.ones((4, 4), np.int32))
     ex = MissionExecutive(tmp_path, MissionParams(world=WORLD, record_bag=False))
     state = ex.run(stop=lambda s: True)  # pause at the first save point, before cleaning
     assert state.status == "paused" and state.step != "clean"
     assert not (tmp_path / "cleaned.npy").exists()
     assert not (tmp_path / "cleaned_measured.npy").exists()
+    hits = tmp_path / "map_hits.npy"
+    assert not hits.exists() or np.load(hits).shape == ex.grid.shape  # this mission's own
 
 
 def test_drop_offs_found_while_cleaning_are_kept_once():

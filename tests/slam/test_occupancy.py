@@ -75,6 +75,36 @@ def test_hit_is_not_cleared_by_another_beam_of_the_same_scan():
     assert m.log_odds[1, 5] == pytest.approx(params().hit_log_odds)
 
 
+def test_hits_count_the_scans_that_hit_a_cell_once_per_scan():
+    m = LogOddsMap(params(), bounds=(0.0, 2.0, 0.0, 0.3))
+    two = LaserScan(np.array([0.5, 0.52]), 0.0, 0.0, 0.0, 5.0)  # two hits in cell 5
+    for _ in range(3):
+        m.insert_scan(np.array([0.05, 0.15, 0.0]), two)
+    m.insert_scan(np.array([0.05, 0.15, 0.0]), one_beam(0.3))  # cell 3; clears 0-2
+    m.insert_scan(np.array([0.05, 0.15, 0.0]), one_beam(1.2))  # cell 12, through 3 and 5
+    assert m.hits[1].tolist() == [0, 0, 0, 1, 0, 3] + [0] * 6 + [1] + [0] * 7
+    assert not m.hits[[0, 2]].any()
+    m.insert_scan(np.array([-0.95, 0.15, 0.0]), one_beam(0.5))  # the map grows west
+    assert m.hits[1, 10:16].tolist() == [0, 0, 0, 1, 0, 3] and m.hits.sum() == 6
+
+
+def test_hits_on_a_crop_or_a_canvas_of_the_map():
+    from cleanbot.core.geometry import Pose2D
+    from cleanbot.maps.grid import OccupancyGrid
+
+    m = LogOddsMap(params(), bounds=(0.0, 1.0, 0.0, 0.3))
+    m.insert_scan(np.array([0.05, 0.15, 0.0]), one_beam(0.5))  # cell (1, 5)
+    crop = OccupancyGrid(np.zeros((2, 4), np.int8), 0.1, Pose2D(0.4, 0.1))
+    assert crop.shape == (2, 4) and m.hits_on(crop).tolist() == [[0, 1, 0, 0], [0, 0, 0, 0]]
+    canvas = OccupancyGrid(np.zeros((5, 14), np.int8), 0.1, Pose2D(-0.2, -0.1))
+    on = m.hits_on(canvas)
+    assert on[2, 7] == 1 and on.sum() == 1
+    off = OccupancyGrid(np.zeros((2, 2), np.int8), 0.1, Pose2D(5.0, 5.0))
+    assert not m.hits_on(off).any()
+    with pytest.raises(ConfigError):
+        m.hits_on(OccupancyGrid(np.zeros((2, 2), np.int8), 0.05))
+
+
 def test_map_grows_and_keeps_content():
     m = LogOddsMap(params(), bounds=(0.0, 1.0, 0.0, 1.0))
     for _ in range(2):

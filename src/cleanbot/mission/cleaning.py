@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from cleanbot.core.errors import CleanbotError
+from cleanbot.core.errors import CleanbotError, ConfigError
 
 __all__ = ["RoomResult", "CleaningHead", "zone_coverage", "true_floor_coverage", "clean_rooms",
            "open_spot", "still_to_clean", "cleaning_navigator", "guarded_map", "marked_keepout"]
@@ -75,8 +75,6 @@ def true_floor_coverage(grid, cleaned: np.ndarray, truth, floor: np.ndarray, rob
 def open_spot(grid, mask: np.ndarray):
     """The free cell of ``mask`` farthest from any obstacle (a good goal for "go to room")."""
     from scipy import ndimage
-
-    from cleanbot.core.errors import ConfigError
 
     free = grid.free_mask()
     clearance = ndimage.distance_transform_edt(free)
@@ -228,7 +226,7 @@ def marked_keepout(nav, keepout=()) -> list:
 
 
 def cleaning_navigator(robot_io, grid, robot, *, keepout=(), pose_source=None,
-                       margin: float | None = None, align_walls: bool = True):
+                       margin: float | None = None, align_walls: bool = True, hits=None):
     """A coverage navigator and the matching planner parameters.
 
     ``margin`` is how far (m) the body keeps from walls, beyond its radius, in the plan,
@@ -239,8 +237,9 @@ def cleaning_navigator(robot_io, grid, robot, *, keepout=(), pose_source=None,
     (:class:`~cleanbot.mission.pose_sources.WallAlignedPose`), which leaves a few
     millimetres next to long walls; the navigator then drives on :func:`guarded_map`
     (``nav.grid``: plan the rooms on it too), which keeps it a cell farther from what a
-    SLAM map draws least surely — small obstacles and the ends of walls — while the
-    alignment uses the map itself. On an estimate the lanes also overlap more.
+    SLAM map draws least surely — small obstacles and the ends of walls (``hits``: how
+    many scans hit each cell, when the map's mapper counted them) — while the alignment
+    uses the map itself. On an estimate the lanes also overlap more.
     """
     from dataclasses import replace
 
@@ -256,7 +255,7 @@ def cleaning_navigator(robot_io, grid, robot, *, keepout=(), pose_source=None,
     aligned = pose_source is not None and align_walls
     if aligned:
         pose_source = WallAlignedPose(pose_source, grid, robot)
-        drive_grid = guarded_map(grid)
+        drive_grid = guarded_map(grid, hits=hits)
     if margin is None:
         margin = 0.004 if pose_source is None else 0.005 if align_walls else 0.025
     res = grid.resolution
@@ -282,7 +281,7 @@ def cleaning_navigator(robot_io, grid, robot, *, keepout=(), pose_source=None,
     return nav, replace(defaults, clearance_margin=plan_margin, overlap=overlap)
 
 
-def guarded_map(grid, *, small_area: float = 0.25):
+def guarded_map(grid, *, small_area: float = 0.25, hits: np.ndarray | None = None):
     """``grid`` with its least sure obstacles grown by one cell into free space.
 
     A SLAM map places a long wall to the millimetre where the lidar sees it (and a pose
@@ -296,6 +295,13 @@ def guarded_map(grid, *, small_area: float = 0.25):
     to the end. A wall is lengthened by a cell, not thickened where it ends, since its
     faces are placed as surely there as along the rest of it (a robot cleaning along a
     wall up to a door keeps to it to the end).
+
+    With ``hits`` (how many scans hit each cell of ``grid``, as
+    :attr:`~cleanbot.slam.occupancy.LogOddsMap.hits` counts them) the obstacles grow only
+    into the free cells that a scan hit at least once: those their surface reaches into,
+    seen through more often than hit. A free cell no scan ever ended in was seen through
+    every time. (On the home mission this keeps every leg, jamb and corner the robot can
+    reach inside the guarded map, with a third fewer cells grown.)
 
     >>> from cleanbot.maps.grid import OccupancyGrid
     >>> d = np.zeros((7, 9), np.int8); d[3, 2] = 100        # a leg
@@ -345,6 +351,10 @@ def guarded_map(grid, *, small_area: float = 0.25):
         inside = (r >= 0) & (r < h) & (c >= 0) & (c < w)
         add[r[inside], c[inside]] = True
     add &= free
+    if hits is not None:
+        if hits.shape != occ.shape:
+            raise ConfigError(f"hits of shape {hits.shape} for a map of shape {occ.shape}")
+        add &= hits > 0
     data = grid.data.copy()
     data[add] = 100
     return OccupancyGrid(data, grid.resolution, grid.origin)

@@ -37,6 +37,7 @@ __all__ = ["MissionParams", "MissionExecutive", "TRANSITIONS", "STATUS_OF_STEP",
 #: simulator's true pose: the report's figures and the heat-map; when each cell was first
 #: cleaned, in mission seconds, NaN where not yet), both saved with the mission.
 CLEANED, MEASURED = "cleaned.npy", "cleaned_measured.npy"
+HITS = "map_hits.npy"  # how many scans hit each cell of map.yaml (the cleaning's guard)
 
 #: step → {outcome → next step}; "done" ends the mission.
 TRANSITIONS: dict[str, dict[str, str]] = {
@@ -211,6 +212,7 @@ class MissionExecutive:
         self.world = load_world(self.params.world, seed=self.params.seed)
         self.state = state or MissionState(params=_params_dict(self.params))
         self.grid = None
+        self.hits = None  # scans that hit each cell of ``grid``, from the SLAM that drew it
         self.room_map = None
         self.tracker = None  # what the robot believes it cleaned (its estimated pose)
         self.measured = None  # what it really cleaned (the simulator's true pose)
@@ -246,6 +248,7 @@ class MissionExecutive:
         ex = cls(out, MissionParams(**p), on_progress=on_progress, state=state)
         if (out / "map.yaml").is_file() and state.step not in ("explore", "save_map"):
             ex.grid = load_map(out / "map.yaml")
+            ex.hits = ex._saved(HITS)
         if (out / "rooms.yaml").is_file() and state.step not in ("explore", "save_map", "rooms"):
             from cleanbot.rooms.tags import load_room_map
 
@@ -253,7 +256,7 @@ class MissionExecutive:
         return ex
 
     def _save_state(self) -> None:
-        from cleanbot.io.atomic import atomic_open, atomic_write_text
+        from cleanbot.io.atomic import atomic_write_text
 
         s = self.state
         if self.sim is not None:
@@ -273,11 +276,16 @@ class MissionExecutive:
             m = self.measured
             records.append((MEASURED, np.where(m.cleaned, np.nan_to_num(m.first_time), np.nan)))
         for name, data in records:
-            buf = io.BytesIO()
-            np.save(buf, data)
-            with atomic_open(self.out / name, "wb") as fh:
-                fh.write(buf.getvalue())
+            self._save_array(name, data)
         atomic_write_text(self.out / "mission.json", s.to_json())
+
+    def _save_array(self, name: str, data: np.ndarray) -> None:
+        from cleanbot.io.atomic import atomic_open
+
+        buf = io.BytesIO()
+        np.save(buf, data)
+        with atomic_open(self.out / name, "wb") as fh:
+            fh.write(buf.getvalue())
 
     def _should_stop(self) -> bool:
         if self._stop is None or not self._stop(self.state):
@@ -310,7 +318,7 @@ class MissionExecutive:
         s.sessions += 1
         if s.sessions == 1:
             # a new mission in a folder an earlier one used: its cleaning is not ours
-            for name in (CLEANED, MEASURED):
+            for name in (CLEANED, MEASURED, HITS):
                 (self.out / name).unlink(missing_ok=True)
         start = Pose2D(*s.true_pose) if s.true_pose is not None else None
         self.sim = Simulator(self.world, self.robot, seed=self.params.seed + s.sessions - 1,
@@ -381,7 +389,7 @@ class MissionExecutive:
                             initial=self.sim.pose, on_progress=progress)
         self._pose_source = explorer.slam
         result = explorer.run()
-        self.grid = result.map
+        self.grid, self.hits = result.map, result.hits
         res = self.grid.resolution
         truth = self.world.ground_truth_map(res)
         with_drops = self.world.ground_truth_map(res, drop_as_occupied=True)
@@ -402,6 +410,8 @@ class MissionExecutive:
         from cleanbot.io.ros_map import save_map
 
         save_map(self.grid, self.out / "map.yaml")
+        if self.hits is not None:
+            self._save_array(HITS, self.hits)
         return "ok"
 
     def _step_rooms(self) -> str:
@@ -499,7 +509,8 @@ class MissionExecutive:
                 measured.lift()
 
         nav, cparams = cleaning_navigator(self.io, self.grid, self.robot,
-                                          keepout=self._keepout(), pose_source=self._pose_source)
+                                          keepout=self._keepout(), pose_source=self._pose_source,
+                                          hits=self.hits)
         nav.on_cycle = on_cycle
         s.flags["room"] = True
 

@@ -159,7 +159,8 @@ class GoalRecord:
 class ExplorationResult:
     """What :meth:`Explorer.run` produced.
 
-    ``map`` is the final SLAM map (cliff cells occupied); ``path`` the robot's estimated
+    ``map`` is the final SLAM map (cliff cells occupied) and ``hits`` how many scans hit
+    each of its cells (``None`` from a pose source without them); ``path`` the robot's estimated
     path in the map frame, ``true_path`` the simulator's ground truth (empty on a robot
     without one); ``distance`` the length of ``true_path`` (else ``path``).
     """
@@ -181,6 +182,7 @@ class ExplorationResult:
     returned_home: bool
     start: Pose2D
     explored_area: float
+    hits: np.ndarray | None = None
 
     @property
     def complete(self) -> bool:
@@ -634,6 +636,7 @@ class Explorer:
             fell=fell or bool(getattr(self._obs, "done", False)),
             cliff_events=nav.cliff_events, cliff_zones=zones, returned_home=returned,
             start=start, explored_area=explored_area(final),
+            hits=self.slam.hits_on(final) if hasattr(self.slam, "hits_on") else None,
         )
 
     def _arrived(self, nav: Navigator, cand) -> None:

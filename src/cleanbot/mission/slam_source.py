@@ -66,6 +66,10 @@ class SlamPose:
         """The current map (:meth:`Mapper.map`)."""
         return self.mapper.map(resolution)
 
+    def hits_on(self, grid):
+        """How many scans hit each cell of ``grid`` (a crop or canvas of :meth:`map`)."""
+        return self.mapper.log_odds_map().hits_on(grid)
+
     def finish(self) -> None:
         """Optimise pending loop closures (end of a run)."""
         self.mapper.finish()

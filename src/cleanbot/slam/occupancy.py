@@ -5,7 +5,10 @@ its border. Each beam clears the cells it crosses (exact grid traversal, Amanati
 1987) and marks the cell of its end point as occupied; a reading without a hit (``inf``, or
 beyond the usable range) clears up to ``clear_range`` but marks nothing. Within one scan a
 cell is updated at most once, and a hit wins over a pass-through, so dense near-field
-beams do not over-count free space.
+beams do not over-count free space. Beside the log-odds, each cell counts the scans that
+had a hit in it (:attr:`LogOddsMap.hits`): a free cell with hits is one an obstacle's
+surface reaches into, seen through more often than hit (a table leg a cell wide placed a
+fraction of a cell off the grid).
 
 :func:`build_map` rebuilds a map from (optimised) poses and scans in one pass.
 """
@@ -117,7 +120,8 @@ def _update(lo, seen, r, c, delta, lmin, lmax):
 
 
 @njit(cache=True, nogil=True)
-def _insert_scan(lo, seen, stamp, scan_id, sx, sy, ex, ey, hit, l_hit, l_miss, lmin, lmax):
+def _insert_scan(lo, seen, hits, stamp, scan_id, sx, sy, ex, ey, hit, l_hit, l_miss, lmin,
+                 lmax):
     """Insert one scan; coordinates are in (fractional) cells of the map."""
     h, w = lo.shape
     n = ex.shape[0]
@@ -129,6 +133,7 @@ def _insert_scan(lo, seen, stamp, scan_id, sx, sy, ex, ey, hit, l_hit, l_miss, l
             if 0 <= r < h and 0 <= c < w and stamp[r, c] != scan_id:
                 stamp[r, c] = scan_id
                 _update(lo, seen, r, c, l_hit, lmin, lmax)
+                hits[r, c] += 1
     c0 = int(math.floor(sx))
     r0 = int(math.floor(sy))
     for i in range(n):
@@ -221,6 +226,7 @@ class LogOddsMap:
         h = max(1, int(math.ceil((ymax - self.origin_y) / res)))
         self.log_odds = np.zeros((h, w), np.float32)
         self.seen = np.zeros((h, w), np.bool_)
+        self.hits = np.zeros((h, w), np.int32)  # scans with a hit in the cell
         self._stamp = np.zeros((h, w), np.int32)
         self._scan_id = 0
 
@@ -252,7 +258,8 @@ class LogOddsMap:
         h, w = self.log_odds.shape
         nw = max(dc + w, int(math.ceil((nx1 - nx0) / res)))
         nh = max(dr + h, int(math.ceil((ny1 - ny0) / res)))
-        for name, dtype in (("log_odds", np.float32), ("seen", np.bool_), ("_stamp", np.int32)):
+        for name, dtype in (("log_odds", np.float32), ("seen", np.bool_), ("hits", np.int32),
+                            ("_stamp", np.int32)):
             new = np.zeros((nh, nw), dtype)
             new[dr : dr + h, dc : dc + w] = getattr(self, name)
             setattr(self, name, new)
@@ -279,7 +286,7 @@ class LogOddsMap:
         res = self.resolution
         pr = self.params
         _insert_scan(
-            self.log_odds, self.seen, self._stamp, np.int32(self._scan_id),
+            self.log_odds, self.seen, self.hits, self._stamp, np.int32(self._scan_id),
             (p[0] - self.origin_x) / res, (p[1] - self.origin_y) / res,
             (np.asarray(xs, float) - self.origin_x) / res,
             (np.asarray(ys, float) - self.origin_y) / res,
@@ -305,6 +312,22 @@ class LogOddsMap:
             self.params.occupied_prob, self.params.free_prob,
         )
         return OccupancyGrid(data, self.resolution, Pose2D(self.origin_x, self.origin_y, 0.0))
+
+    def hits_on(self, grid: OccupancyGrid) -> np.ndarray:
+        """:attr:`hits` on the cells of ``grid`` (same resolution, origins on the same
+        lattice: a crop or a canvas of this map); 0 where this map has no cell."""
+        res = self.resolution
+        if abs(grid.resolution - res) > 1e-9:
+            raise ConfigError(f"grid resolution {grid.resolution} differs from the map's {res}")
+        out = np.zeros(grid.shape, np.int32)
+        c0 = int(round((self.origin_x - grid.origin.x) / res))
+        r0 = int(round((self.origin_y - grid.origin.y) / res))
+        h, w = self.hits.shape
+        rs, cs = max(0, r0), max(0, c0)
+        re, ce = min(grid.height, r0 + h), min(grid.width, c0 + w)
+        if re > rs and ce > cs:
+            out[rs:re, cs:ce] = self.hits[rs - r0:re - r0, cs - c0:ce - c0]
+        return out
 
 
 def build_map(
