@@ -171,3 +171,49 @@ def test_a_start_marked_since_the_plan_is_skipped_and_the_route_still_driven():
     run = execute_plan(Nav(), _plan_along(route), grid=_empty_map(), mop_up=False)
     assert run.succeeded
     assert len(driven) == 1 and np.allclose(driven[0][-1], [5.9, 0.5])
+
+
+def test_a_lane_end_a_drop_off_mark_came_too_near_to_is_pushed_out_and_driven():
+    # the cliff sensors marked a drop-off next to the lane's end after the plan; the
+    # navigator calls every path whose end the body cannot stand at blocked (as its
+    # blockage test does); after the first blockage the rest of the route is pushed out of
+    # the mark, as the map's walls push it, and driven to its new end
+    from types import SimpleNamespace
+
+    from cleanbot.control.dwa import footprint_clear
+    from cleanbot.maps.costmap import Costmap2D
+
+    route = _lane()  # (0.1, 0.5) -> (5.9, 0.5)
+    free = Costmap2D.filled(20, 130, 0.05, value=0)
+    marked = Costmap2D.filled(20, 130, 0.05, value=0)
+    marked.data[:, 121:] = 254  # x >= 6.05: the lane's end is 0.15 m from the mark
+    driven = []
+
+    class Nav:
+        pose = Pose2D(0.1, 0.5)
+        controller = SimpleNamespace(params=SimpleNamespace(clearance_radius=0.17))
+        global_costmap = SimpleNamespace(costmap=free)
+
+        def static_costmap(self):
+            return marked
+
+        def navigate_to(self, goal):
+            return _result(True, [[goal.x, goal.y]])
+
+        def follow_path(self, xy):
+            xy = np.asarray(xy, float)
+            ok = footprint_clear(marked.data, 0.05, (0.0, 0.0), xy[:, 0], xy[:, 1], 0.17)
+            if not ok.all():  # stops where the body would first touch the mark
+                xy = xy[: max(1, int(np.argmin(ok)) - 20)]
+                self.pose = Pose2D(*xy[-1])
+                driven.append(xy)
+                return _result(False, xy)
+            self.pose = Pose2D(*xy[-1])
+            driven.append(xy)
+            return _result(True, xy)
+
+    run = execute_plan(Nav(), _plan_along(route), grid=_empty_map(), mop_up=False)
+    assert run.succeeded and "blocked" in run.reasons
+    end = driven[-1][-1]
+    assert 5.87 <= end[0] < 5.9  # pushed out by what the mark takes, no more
+    assert footprint_clear(marked.data, 0.05, (0.0, 0.0), [end[0]], [end[1]], 0.17)[0]

@@ -255,13 +255,16 @@ def _unclean_stretches(route: np.ndarray, tracker: CoverageTracker, target: np.n
     return out
 
 
-def _clear_route(nav, route: np.ndarray, slack: float = 0.0015) -> np.ndarray:
+def _clear_route(nav, route: np.ndarray, slack: float = 0.0015, *,
+                 static: bool = False) -> np.ndarray:
     """``route`` with the points that come nearer to the map's obstacles than the
     controller lets the body come (its exact footprint radius, plus ``slack``) moved out
     to that distance — where the plan rounds a table leg on cell centres, a few
     millimetres inside the body — so that the controller and the navigator's blockage
-    test do not refuse the route there and detour round the leg. A navigator without a
-    global costmap or an exact footprint test gets the route unchanged."""
+    test do not refuse the route there and detour round the leg. With ``static``, on the
+    map and the keepout zones alone (the drop-offs and bumps marked so far included), not
+    on what the lidar senses now. A navigator without a global costmap or an exact
+    footprint test gets the route unchanged."""
     from cleanbot.control.dwa import push_clear
 
     controller = getattr(nav, "controller", None)
@@ -269,7 +272,7 @@ def _clear_route(nav, route: np.ndarray, slack: float = 0.0015) -> np.ndarray:
     radius = getattr(getattr(controller, "params", None), "clearance_radius", 0.0)
     if costmap is None or not radius:
         return route
-    cm = costmap.costmap
+    cm = nav.static_costmap() if static else costmap.costmap
     return push_clear(cm.data, cm.resolution, (cm.origin.x, cm.origin.y), route,
                       radius + slack)
 
@@ -443,13 +446,18 @@ def execute_plan(nav, plan, tracker: CoverageTracker | None = None, *, grid=None
             k = min(len(route) - 1, max(k_at, k + 1) + step)
             if k >= len(route) - 2:
                 break
-            reach = _reachable(nav, route)  # with what the sensors marked meanwhile
+            # with what the sensors marked meanwhile: a drop-off found next to a lane's
+            # end pushes the end out, as the map's walls do, instead of leaving it where
+            # the body cannot stand (the navigator would call the lane blocked for good)
+            route = _clear_route(nav, route, static=True)
+            reach = _reachable(nav, route)
     # the route itself decides success; mop-up passes after it are a bonus
     rounds = int(mop_up)  # True: one round
     fell = bool(results) and results[-1].reason == "fell"
     while rounds > 0 and tracker is not None and not fell:
         rounds -= 1
         before = tracker.coverage(reg.A)
+        route = _clear_route(nav, route, static=True)
         reach = _reachable(nav, route)  # judged on the whole route, not stretch by stretch
         for a, b in _unclean_stretches(route, tracker, reg.A, nav.pose, min_missed=1,
                                        min_points=2, spans=True):

@@ -413,6 +413,11 @@ class Navigator:
                 continue
         return None
 
+    def static_costmap(self):
+        """The costmap of the map and the keepout zones alone — the drop-offs and bumps
+        marked so far included — without what the lidar senses now."""
+        return self._static().costmap
+
     def _static(self, bumps: bool = True):
         """The costmap of the map and keepout zones alone (built on demand); without the
         bump marks for ``bumps=False``."""
