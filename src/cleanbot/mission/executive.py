@@ -309,7 +309,14 @@ class MissionExecutive:
 
         ``stop(state)`` is asked at every save point (after each step and each cleaned
         room); when it answers true the mission pauses there, resumably — as if the
-        process had been killed right after saving."""
+        process had been killed right after saving. The closed loop runs the compiled
+        kernels on one thread (:func:`~cleanbot.core.jit.serial_kernels`)."""
+        from cleanbot.core.jit import serial_kernels
+
+        with serial_kernels():
+            return self._run(stop)
+
+    def _run(self, stop: Callable[[MissionState], bool] | None) -> MissionState:
         self._stop = stop
         from cleanbot.sim.simulator import Simulator
 

@@ -562,6 +562,13 @@ class Navigator:
 
     def _drive(self, goal: Pose2D, *, check_yaw: bool = False,
                route: np.ndarray | None = None) -> NavResult:
+        from cleanbot.core.jit import serial_kernels
+
+        with serial_kernels():  # one control cycle's worth of work per kernel call
+            return self._drive_loop(goal, check_yaw, route)
+
+    def _drive_loop(self, goal: Pose2D, check_yaw: bool, route: np.ndarray | None
+                    ) -> NavResult:
         p = self.params
         pose = self._start()
         self.validate_goal(goal)
