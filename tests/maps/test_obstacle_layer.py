@@ -56,34 +56,6 @@ def test_marks_persist_until_a_beam_clears_them():
     assert layer.grid is not None and np.all(layer.grid.data == U)
 
 
-def test_with_a_mark_window_a_long_update_clears_what_later_scans_see_through():
-    # the scans a navigator gathered between two plans: a pet at 0.3 m, then at 0.5 m two
-    # seconds on, then gone. Folded in together (Nav2) its whole path stays marked; in runs
-    # of a second, as after one update per scan, only what the last scan hit
-    def scans(spec):
-        return [ScanObservation(LaserScan(np.array([r]), 0.0, 0.1, 0.05, 1.0, stamp=t), SENSOR)
-                for t, r in spec]
-
-    walked = scans([(0.0, 0.3), (2.0, 0.5), (4.0, 0.7)])
-    cm, _ = _costmap()
-    cm.update(None, *walked)
-    assert cm.costmap.data[2].tolist() == [F, F, F, L, F, L, F, L]
-    cm, _ = _costmap(mark_window=1.0)
-    cm.update(None, *walked)
-    assert cm.costmap.data[2].tolist() == [F, F, F, F, F, F, F, L]
-    one, _ = _costmap()
-    for s in walked:
-        one.update(None, s)
-    assert np.array_equal(one.costmap.data, cm.costmap.data)
-    # within a run a hit wins over the pass-throughs of the others: a leg narrower than a
-    # cell, which some beams pass beside through its cell, stays marked
-    cm, _ = _costmap(mark_window=1.0)
-    cm.update(None, *scans([(0.0, 0.3), (0.2, 0.7), (0.4, 0.7)]))
-    assert cm.costmap.data[2].tolist() == [F, F, F, L, F, F, F, L]
-    with pytest.raises(ConfigError):
-        ObstacleLayerParams(mark_window=-1.0)
-
-
 def test_ranges_limit_marking_and_clearing():
     cm, _ = _costmap(obstacle_max_range=0.4, raytrace_max_range=0.3)
     cm.update(None, (_scan([0.5]), SENSOR))

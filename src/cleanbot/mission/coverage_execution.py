@@ -54,10 +54,8 @@ def coverage_navigator_params(robot, resolution: float = 0.05, *,
     edges, A* that keeps the robot's centre ``footprint_margin`` beyond its radius from
     them, the map's own walls seen again by the lidar ignored, the exact footprint test
     for blockages, a short wait for people and pets before driving round them (longer
-    than a person waits before turning back, so the two do not both give up at once),
-    whatever unseen the bumper meets marked and backed off from, and the paths people and
-    pets walked while a lane was driven cleared from the global costmap by what the lidar
-    saw after them (``global_mark_window``)."""
+    than a person waits before turning back, so the two do not both give up at once), and
+    whatever unseen the bumper meets marked and backed off from."""
     from cleanbot.coverage.planner import transit_params
     from cleanbot.maps.layers.inflation import InflationLayerParams
     from cleanbot.mission.navigator import NavigatorParams
@@ -65,7 +63,7 @@ def coverage_navigator_params(robot, resolution: float = 0.05, *,
     kw = dict(astar=transit_params(robot, resolution, margin=footprint_margin + 0.001),
               inflation=InflationLayerParams(measure_to_edge=True),
               ignore_static_hits=1.5 * resolution, footprint_margin=float(footprint_margin),
-              blocked_wait=5.0, max_recoveries=4, mark_bumps=True, global_mark_window=1.0)
+              blocked_wait=5.0, max_recoveries=4, mark_bumps=True)
     kw.update(overrides)
     return NavigatorParams(**kw)
 

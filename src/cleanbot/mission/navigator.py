@@ -38,7 +38,6 @@ from cleanbot.core.types import Path, Twist
 from cleanbot.maps.costmap import ScanObservation, global_costmap, local_costmap
 from cleanbot.maps.costs import INSCRIBED_INFLATED_OBSTACLE, LETHAL_OBSTACLE
 from cleanbot.maps.layers.inflation import InflationLayerParams
-from cleanbot.maps.layers.obstacle import ObstacleLayerParams
 from cleanbot.mission.pose_sources import GroundTruthPose, PoseSource, interpolate_pose
 from cleanbot.planning.astar import AStarParams, AStarWorkspace, plan
 
@@ -86,10 +85,6 @@ class NavigatorParams:
     # a forward motion stopped by something the lidar does not see marks a small keepout
     # patch ahead of the body and backs off (permanent: for static surroundings)
     mark_bumps: bool = False
-    # s: the global costmap folds the scans gathered between two plans in runs this long,
-    # so a later run clears what an earlier one marked where it sees through (a pet's
-    # path); None: all of them clear, then all mark (Nav2)
-    global_mark_window: float | None = None
 
     def __post_init__(self) -> None:
         if self.control_dt <= 0 or self.replan_period <= 0:
@@ -154,9 +149,8 @@ class Navigator:
         self._grid = grid
         self._static_costmap = None  # built on demand to tell "no path" from "blocked"
         self._floor_costmap = None  # the same without the bump marks (reachable_points)
-        self.global_costmap = global_costmap(
-            grid, robot=robot, keepout=keepout, inflation=self.params.inflation,
-            obstacle=ObstacleLayerParams(mark_window=self.params.global_mark_window))
+        self.global_costmap = global_costmap(grid, robot=robot, keepout=keepout,
+                                             inflation=self.params.inflation)
         self.local_costmap = local_costmap(
             robot=robot, static_map=grid, keepout=keepout,
             width=self.params.local_size, height=self.params.local_size,

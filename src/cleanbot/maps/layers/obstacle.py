@@ -4,13 +4,8 @@ Per update, every beam of every scan first clears the cells from the sensor to i
 point (Bresenham line between cell indices, end cell included, at most
 ``raytrace_max_range`` long, the part nearer than ``raytrace_min_range`` skipped); then every
 hit nearer than ``obstacle_max_range`` (and not nearer than ``obstacle_min_range``) marks
-its cell lethal: a hit wins over a pass-through of the same update. With ``mark_window``,
-an update that folds in the scans of a longer time (a navigator gathers them between two
-plans) takes them in runs of that many seconds, oldest first, each run clearing then
-marking: what a later run sees through is cleared, so that the path a person or a pet
-walked along while a lane was driven is not left marked behind them. A beam that saw
-nothing (``inf``, or a reading at ``range_max``) clears up to ``range_max`` and marks
-nothing; readings below ``range_min`` (``nan``) are ignored.
+its cell lethal. A beam that saw nothing (``inf``, or a reading at ``range_max``) clears up
+to ``range_max`` and marks nothing; readings below ``range_min`` (``nan``) are ignored.
 Marks stay until a later beam clears them or :meth:`ObstacleLayer.clear` is called. With
 ``footprint_clearing_enabled`` the cells under the robot are set free after marking.
 
@@ -47,9 +42,7 @@ __all__ = ["ObstacleLayerParams", "ObstacleLayer", "raytrace_line"]
 
 @dataclass(frozen=True, kw_only=True)
 class ObstacleLayerParams:
-    """Nav2 obstacle-layer parameters (same names and defaults), and ``mark_window``: with
-    it, the scans of one update clear and mark in runs of this many seconds (see the
-    module); ``None``: all together, as Nav2 does."""
+    """Nav2 obstacle-layer parameters (same names and defaults)."""
 
     obstacle_max_range: float = 2.5
     obstacle_min_range: float = 0.0
@@ -57,11 +50,8 @@ class ObstacleLayerParams:
     raytrace_min_range: float = 0.0
     track_unknown_space: bool = True
     footprint_clearing_enabled: bool = True
-    mark_window: float | None = None
 
     def __post_init__(self) -> None:
-        if self.mark_window is not None and not self.mark_window >= 0:
-            raise ConfigError(f"mark_window must be >= 0 s, got {self.mark_window}")
         for name in (
             "obstacle_max_range", "obstacle_min_range", "raytrace_max_range", "raytrace_min_range"
         ):
@@ -215,21 +205,6 @@ def _mask_at(mask, mx, my):
     return out
 
 
-def _groups(stamps: Sequence[float], window: float) -> list[range]:
-    """The observations (by index, in order) split into runs whose stamps lie within
-    ``window`` s of the run's first one.
-
-    >>> _groups([0.0, 0.2, 0.9, 1.1, 5.0], 1.0)
-    [range(0, 3), range(3, 4), range(4, 5)]
-    """
-    out, start = [], 0
-    for i in range(1, len(stamps) + 1):
-        if i == len(stamps) or stamps[i] - stamps[start] > window:
-            out.append(range(start, i))
-            start = i
-    return out
-
-
 def raytrace_line(
     grid: np.ndarray,
     start_rc: tuple[int, int],
@@ -358,19 +333,16 @@ class ObstacleLayer:
         beams = [self._beams(o, grid) for o in observations]
         max_len = float(cell_distance(p.raytrace_max_range, res))
         min_len = float(cell_distance(p.raytrace_min_range, res))
-        groups = ([range(len(beams))] if p.mark_window is None
-                  else _groups([o.scan.stamp for o in observations], p.mark_window))
-        for group in groups:
-            for ox, oy, mx, my, clear, _ in (beams[i] for i in group):
-                _clear_rays(
-                    grid.data, ox, oy, np.ascontiguousarray(mx[clear]),
-                    np.ascontiguousarray(my[clear]), max_len, min_len, FREE_SPACE, box,
-                )
-            for _, _, mx, my, _, mark in (beams[i] for i in group):
-                _mark(
-                    grid.data, np.ascontiguousarray(mx[mark]), np.ascontiguousarray(my[mark]),
-                    LETHAL_OBSTACLE, box,
-                )
+        for ox, oy, mx, my, clear, _ in beams:
+            _clear_rays(
+                grid.data, ox, oy, np.ascontiguousarray(mx[clear]),
+                np.ascontiguousarray(my[clear]), max_len, min_len, FREE_SPACE, box,
+            )
+        for _, _, mx, my, _, mark in beams:
+            _mark(
+                grid.data, np.ascontiguousarray(mx[mark]), np.ascontiguousarray(my[mark]),
+                LETHAL_OBSTACLE, box,
+            )
         if box[0] <= box[1]:
             bounds = bounds.include(box[0], box[1], box[2], box[3])
         if robot_pose is not None and p.footprint_clearing_enabled and self.footprint_radius > 0:
