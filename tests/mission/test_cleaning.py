@@ -177,6 +177,10 @@ def test_the_guarded_map_grows_obstacles_only_where_scans_hit():
     without = (guarded_map(grid).data == 100) & (data != 100)  # no hits: the geometry alone
     assert without[3:6, 3:6].sum() == 8 and without[7:11, 68].all() and without[7:11, 9].all()
     assert not without[:, 11:67].any()
+    # a leg hit just beyond two of its faces: the corner between them grows too
+    hits[4, 5], hits[5, 4] = 2, 1
+    grown = (guarded_map(grid, hits=hits).data == 100) & (data != 100)
+    assert np.array_equal(np.argwhere(grown[:7, :7]), [[4, 5], [5, 4], [5, 5]])
     with pytest.raises(ConfigError):
         guarded_map(grid, hits=hits[:5])
 

@@ -299,9 +299,11 @@ def guarded_map(grid, *, small_area: float = 0.25, hits: np.ndarray | None = Non
     With ``hits`` (how many scans hit each cell of ``grid``, as
     :attr:`~cleanbot.slam.occupancy.LogOddsMap.hits` counts them) the obstacles grow only
     into the free cells that a scan hit at least once: those their surface reaches into,
-    seen through more often than hit. A free cell no scan ever ended in was seen through
-    every time. (On the home mission this keeps every leg, jamb and corner the robot can
-    reach inside the guarded map, with a third fewer cells grown.)
+    seen through more often than hit (a free cell no scan ever ended in was seen through
+    every time), and into the corner cells between two such sides of an obstacle cell,
+    which its corner most likely reaches too, seldom hit as they are. On the home
+    mission this keeps the legs, jambs and corners the robot can reach inside the
+    guarded map, with a third fewer cells grown.
 
     >>> from cleanbot.maps.grid import OccupancyGrid
     >>> d = np.zeros((7, 9), np.int8); d[3, 2] = 100        # a leg
@@ -354,7 +356,18 @@ def guarded_map(grid, *, small_area: float = 0.25, hits: np.ndarray | None = Non
     if hits is not None:
         if hits.shape != occ.shape:
             raise ConfigError(f"hits of shape {hits.shape} for a map of shape {occ.shape}")
-        add &= hits > 0
+        grown = add
+        add = grown & (hits > 0)
+        # a corner cell between two grown sides of an obstacle cell: the obstacle reaches
+        # past both faces, so its corner most likely reaches into it too, though a scan
+        # seldom ends in a corner that small
+        g = np.pad(add, 1)
+        o = np.pad(occ, 1)
+        for dr, dc in ((-1, -1), (-1, 1), (1, -1), (1, 1)):
+            diag = o[1 + dr:h + 1 + dr, 1 + dc:w + 1 + dc]
+            side_r = g[1 + dr:h + 1 + dr, 1:w + 1]
+            side_c = g[1:h + 1, 1 + dc:w + 1 + dc]
+            add |= grown & diag & side_r & side_c
     data = grid.data.copy()
     data[add] = 100
     return OccupancyGrid(data, grid.resolution, grid.origin)
