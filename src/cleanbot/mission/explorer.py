@@ -160,9 +160,9 @@ class ExplorationResult:
     """What :meth:`Explorer.run` produced.
 
     ``map`` is the final SLAM map (cliff cells occupied) and ``hits`` how many scans hit
-    each of its cells (``None`` from a pose source without them); ``path`` the robot's estimated
-    path in the map frame, ``true_path`` the simulator's ground truth (empty on a robot
-    without one); ``distance`` the length of ``true_path`` (else ``path``).
+    each of its cells (``None`` from a pose source without them); ``path`` the robot's
+    estimated path in the map frame, ``true_path`` the simulator's ground truth (empty on
+    a robot without one); ``distance`` the length of ``true_path`` (else ``path``).
     """
 
     map: OccupancyGrid
