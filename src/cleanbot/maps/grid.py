@@ -17,7 +17,7 @@ import numpy as np
 from cleanbot.core.errors import MapError
 from cleanbot.core.geometry import Pose2D
 
-__all__ = ["OccupancyGrid", "FREE", "OCCUPIED", "UNKNOWN"]
+__all__ = ["OccupancyGrid", "FREE", "OCCUPIED", "UNKNOWN", "copy_overlap"]
 
 FREE = 0
 OCCUPIED = 100
@@ -138,3 +138,26 @@ class OccupancyGrid:
             data[np.asarray(unknown, bool)] = UNKNOWN
         data[np.asarray(occupied, bool)] = OCCUPIED
         return cls(data, resolution, origin or Pose2D())
+
+
+def copy_overlap(src: np.ndarray, src_xy, dst: np.ndarray, dst_xy, resolution: float) -> bool:
+    """Copy into ``dst`` the cells of ``src`` that it also covers: two grids of the same
+    ``resolution`` whose lower-left corners lie at ``src_xy`` and ``dst_xy`` (m). False,
+    with nothing copied, when their cells are not aligned.
+
+    >>> dst = np.zeros((2, 4), int)
+    >>> copy_overlap(np.ones((2, 2), int), (0.5, 0.5), dst, (0.0, 0.0), 0.5)
+    True
+    >>> dst.tolist()
+    [[0, 0, 0, 0], [0, 1, 1, 0]]
+    """
+    dc = (src_xy[0] - dst_xy[0]) / resolution
+    dr = (src_xy[1] - dst_xy[1]) / resolution
+    if abs(dc - round(dc)) > 1e-6 or abs(dr - round(dr)) > 1e-6:
+        return False
+    dc, dr = int(round(dc)), int(round(dr))
+    r0, c0 = max(0, dr), max(0, dc)
+    r1, c1 = min(dst.shape[0], dr + src.shape[0]), min(dst.shape[1], dc + src.shape[1])
+    if r0 < r1 and c0 < c1:
+        dst[r0:r1, c0:c1] = src[r0 - dr : r1 - dr, c0 - dc : c1 - dc]
+    return True

@@ -361,12 +361,11 @@ def guarded_map(grid, *, small_area: float = 0.25, hits: np.ndarray | None = Non
         # a corner cell between two grown sides of an obstacle cell: the obstacle reaches
         # past both faces, so its corner most likely reaches into it too, though a scan
         # seldom ends in a corner that small
-        g = np.pad(add, 1)
-        o = np.pad(occ, 1)
-        for dr, dc in ((-1, -1), (-1, 1), (1, -1), (1, 1)):
-            diag = o[1 + dr:h + 1 + dr, 1 + dc:w + 1 + dc]
-            side_r = g[1 + dr:h + 1 + dr, 1:w + 1]
-            side_c = g[1:h + 1, 1 + dc:w + 1 + dc]
+        g = np.pad(add, 1)  # ``o`` is ``occ`` padded alike
+        for oy, ox in ((-1, -1), (-1, 1), (1, -1), (1, 1)):
+            diag = o[1 + oy:h + 1 + oy, 1 + ox:w + 1 + ox]
+            side_r = g[1 + oy:h + 1 + oy, 1:w + 1]
+            side_c = g[1:h + 1, 1 + ox:w + 1 + ox]
             add |= grown & diag & side_r & side_c
     data = grid.data.copy()
     data[add] = 100

@@ -280,12 +280,11 @@ class MissionExecutive:
         atomic_write_text(self.out / "mission.json", s.to_json())
 
     def _save_array(self, name: str, data: np.ndarray) -> None:
-        from cleanbot.io.atomic import atomic_open
+        from cleanbot.io.atomic import atomic_write_bytes
 
         buf = io.BytesIO()
         np.save(buf, data)
-        with atomic_open(self.out / name, "wb") as fh:
-            fh.write(buf.getvalue())
+        atomic_write_bytes(self.out / name, buf.getvalue())
 
     def _should_stop(self) -> bool:
         if self._stop is None or not self._stop(self.state):

@@ -25,7 +25,7 @@ from numba import njit
 from cleanbot.core.errors import ConfigError
 from cleanbot.core.geometry import Pose2D
 from cleanbot.core.types import LaserScan
-from cleanbot.maps.grid import OccupancyGrid
+from cleanbot.maps.grid import OccupancyGrid, copy_overlap
 
 __all__ = ["OccupancyParams", "LogOddsMap", "build_map", "beam_endpoints"]
 
@@ -320,13 +320,9 @@ class LogOddsMap:
         if abs(grid.resolution - res) > 1e-9:
             raise ConfigError(f"grid resolution {grid.resolution} differs from the map's {res}")
         out = np.zeros(grid.shape, np.int32)
-        c0 = int(round((self.origin_x - grid.origin.x) / res))
-        r0 = int(round((self.origin_y - grid.origin.y) / res))
-        h, w = self.hits.shape
-        rs, cs = max(0, r0), max(0, c0)
-        re, ce = min(grid.height, r0 + h), min(grid.width, c0 + w)
-        if re > rs and ce > cs:
-            out[rs:re, cs:ce] = self.hits[rs - r0:re - r0, cs - c0:ce - c0]
+        if not copy_overlap(self.hits, (self.origin_x, self.origin_y), out,
+                            (grid.origin.x, grid.origin.y), res):
+            raise ConfigError("the grid's cells do not line up with the map's")
         return out
 
 

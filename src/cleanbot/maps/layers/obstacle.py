@@ -35,6 +35,7 @@ from cleanbot.core.errors import ConfigError
 from cleanbot.core.geometry import Pose2D
 from cleanbot.maps.costmap import CellBounds, Costmap2D, ScanObservation
 from cleanbot.maps.costs import FREE_SPACE, LETHAL_OBSTACLE, NO_INFORMATION
+from cleanbot.maps.grid import copy_overlap
 from cleanbot.maps.layers.inflation import cell_distance
 
 __all__ = ["ObstacleLayerParams", "ObstacleLayer", "raytrace_line"]
@@ -288,7 +289,8 @@ class ObstacleLayer:
             master.origin_x, master.origin_y, self._default,
         )
         if g is not None and abs(g.resolution - master.resolution) < 1e-12:
-            _copy_overlap(g, new)
+            copy_overlap(g.data, (g.origin_x, g.origin_y), new.data,
+                         (new.origin_x, new.origin_y), new.resolution)
         self.grid = new
 
     # --- data -------------------------------------------------------------------------
@@ -376,16 +378,3 @@ class ObstacleLayer:
 
     def reset(self) -> None:
         self.clear()
-
-
-def _copy_overlap(src: Costmap2D, dst: Costmap2D) -> None:
-    """Copy the cells of ``src`` that ``dst`` also covers (same resolution, cell-aligned)."""
-    dc = (src.origin_x - dst.origin_x) / dst.resolution
-    dr = (src.origin_y - dst.origin_y) / dst.resolution
-    if abs(dc - round(dc)) > 1e-6 or abs(dr - round(dr)) > 1e-6:
-        return
-    dc, dr = int(round(dc)), int(round(dr))
-    r0, c0 = max(0, dr), max(0, dc)
-    r1, c1 = min(dst.height, dr + src.height), min(dst.width, dc + src.width)
-    if r0 < r1 and c0 < c1:
-        dst.data[r0:r1, c0:c1] = src.data[r0 - dr : r1 - dr, c0 - dc : c1 - dc]
