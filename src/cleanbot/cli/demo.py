@@ -51,13 +51,14 @@ def register(app: typer.Typer) -> None:
         bag: bool = typer.Option(True, help="Record a rosbag2 (MCAP) of the run."),
     ) -> None:
         """Explore, map, find the rooms, clean them and come back — the whole mission."""
+        from cleanbot.core.warmup import background_warmup
         from cleanbot.mission.executive import MissionExecutive, MissionParams
 
         params = MissionParams(world=world, seed=seed, rooms=tuple(room), order=order,
                                max_rooms=2 if quick else None, record_bag=bag)
         status, on_progress = _progress_display()
         ex = MissionExecutive(out, params, on_progress=on_progress)
-        with status:
+        with status, background_warmup():
             ex.run()
         _finish(ex)
 
@@ -66,10 +67,11 @@ def register(app: typer.Typer) -> None:
         out: Path = typer.Argument(..., help="Folder of an interrupted mission."),
     ) -> None:
         """Continue an interrupted mission without re-cleaning what was done."""
+        from cleanbot.core.warmup import background_warmup
         from cleanbot.mission.executive import MissionExecutive
 
         status, on_progress = _progress_display()
         ex = MissionExecutive.resume(out, on_progress=on_progress)
-        with status:
+        with status, background_warmup():
             ex.run()
         _finish(ex)

@@ -55,6 +55,28 @@ def run_exploration(world, *, seed: int = 0, selector: str = "ours", time_limit:
     return result, figures
 
 
+def _explore(w, seed: int, selector: str, time_limit: float, progress: bool):
+    """Run the exploration, with a progress bar of the mapped area when ``progress``."""
+    if progress:
+        from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+        total = max(w.free_area_m2(0.05), 1.0)
+        with Progress(TextColumn("exploring"), BarColumn(),
+                      TextColumn("{task.fields[area]:.1f} m² mapped, {task.fields[t]:.0f} s"),
+                      TimeElapsedColumn(), transient=True) as bar:
+            task = bar.add_task("explore", total=total, area=0.0, t=0.0)
+
+            def show(_explorer, now, area):
+                bar.update(task, completed=min(area, total), area=area, t=now)
+
+            result, figures = run_exploration(w, seed=seed, selector=selector,
+                                              time_limit=time_limit, on_progress=show)
+    else:
+        result, figures = run_exploration(w, seed=seed, selector=selector,
+                                          time_limit=time_limit)
+    return result, figures
+
+
 def register(app: typer.Typer) -> None:
     """Add the ``explore`` command to ``app``."""
 
@@ -71,6 +93,7 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Explore a world in the simulator until no reachable frontier is left."""
         from cleanbot.core.errors import ConfigError
+        from cleanbot.core.warmup import background_warmup
         from cleanbot.io.atomic import atomic_write_text
         from cleanbot.io.ros_map import save_map
         from cleanbot.sim.world import load_world
@@ -82,23 +105,8 @@ def register(app: typer.Typer) -> None:
             raise ConfigError(f"--out {out}: exists and is not a directory")
         w = load_world(world, seed=seed)
         out.mkdir(parents=True, exist_ok=True)
-        if progress:
-            from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-
-            total = max(w.free_area_m2(0.05), 1.0)
-            with Progress(TextColumn("exploring"), BarColumn(),
-                          TextColumn("{task.fields[area]:.1f} m² mapped, {task.fields[t]:.0f} s"),
-                          TimeElapsedColumn(), transient=True) as bar:
-                task = bar.add_task("explore", total=total, area=0.0, t=0.0)
-
-                def show(_explorer, now, area):
-                    bar.update(task, completed=min(area, total), area=area, t=now)
-
-                result, figures = run_exploration(w, seed=seed, selector=selector,
-                                                  time_limit=time_limit, on_progress=show)
-        else:
-            result, figures = run_exploration(w, seed=seed, selector=selector,
-                                              time_limit=time_limit)
+        with background_warmup():
+            result, figures = _explore(w, seed, selector, time_limit, progress)
         save_map(result.map, out / "map.yaml")
         save_exploration_picture(result, out / "exploration.png",
                                  title=f"{w.name}: {result.reason}, {result.distance:.1f} m "

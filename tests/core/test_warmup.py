@@ -1,0 +1,101 @@
+"""Compiling the kernels ahead, in a second process: the packaged list, its signatures, and
+the process's life."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+from numba.core import types
+
+from cleanbot.core import warmup
+from cleanbot.core.warmup import Kernel, load_manifest, parse_signature, resolve
+
+
+def test_every_packaged_kernel_fits_the_code():
+    kernels = load_manifest()
+    assert len(kernels) >= 40
+    names = [k.name for k in kernels]
+    assert len(set(names)) == len(names)
+    for k in kernels:
+        disp = resolve(k.name)  # a cached dispatcher of the package
+        assert k.signatures, k.name
+        for text in k.signatures:
+            sig = parse_signature(text)
+            assert len(sig) == disp.py_func.__code__.co_argcount, (k.name, text)
+            assert repr(sig) == text
+
+
+def test_signatures_read_back_as_numba_types():
+    assert parse_signature("(Array(float64, 2, 'C', False, aligned=True), int64)") == (
+        types.float64[:, ::1], types.int64)
+    assert parse_signature("(bool, Literal[int](254), omitted(default=True))") == (
+        types.boolean, types.literal(254), types.Omitted(True))
+    assert parse_signature("float32") == (types.float32,)
+    for junk in ("__import__('os')", "(float64, nosuchtype)", "(1, 2)", "(float64"):
+        with pytest.raises(ValueError):
+            parse_signature(junk)
+
+
+def test_resolve_refuses_what_is_not_a_cached_kernel():
+    for name in ("cleanbot.core.nosuchmodule.f", "cleanbot.core.geometry.nosuchname",
+                 "cleanbot.core.geometry.Pose2D", "nomodule"):
+        with pytest.raises(LookupError):
+            resolve(name)
+
+
+def test_warm_compiles_into_an_empty_cache_then_finds_it_there(tmp_path):
+    manifest = tmp_path / "kernels.json"
+    manifest.write_text(json.dumps({"kernels": [
+        {"name": "cleanbot.core.nosuch.f", "signatures": ["(float64,)"]},  # skipped
+        {"name": "cleanbot.slam.scan_matching._wrap",
+         "signatures": ["(float64,)", "(float64, float64)"]},  # the second: wrong arity
+    ]}))
+    code = ("import sys; from cleanbot.core.warmup import load_manifest, warm; "
+            "print(*warm(load_manifest(sys.argv[1])))")
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+
+    def run():
+        out = subprocess.run([sys.executable, "-c", code, str(manifest)], env=env,
+                             capture_output=True, text=True, check=True)
+        return out.stdout.split()
+
+    assert run() == ["1", "0"]  # compiled: wrap_angle for floats
+    assert any(p.suffix == ".nbi" for p in (tmp_path / "cache").rglob("*"))
+    assert run() == ["0", "1"]  # the next process loads it
+
+
+def test_a_warm_cache_stops_the_background_pass_at_its_first_kernel(monkeypatch):
+    calls = []
+    monkeypatch.setattr(warmup, "resolve", lambda name: calls.append(name) or resolve(
+        "cleanbot.slam.scan_matching._wrap"))
+    kernels = [Kernel("a", ("(float64,)",)), Kernel("b", ("(float64,)",))]
+    warmup.warm(kernels)  # compiled (or loaded) in this process now
+    calls.clear()
+    assert warmup.warm(kernels, stop_when_cached=True) == (0, 1)
+    assert calls == ["a"]
+    calls.clear()
+    assert warmup.warm(kernels) == (0, 2)
+    assert calls == ["a", "b"]
+
+
+def test_the_background_process_ends_with_the_block(monkeypatch):
+    sleeper = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    monkeypatch.setattr(warmup, "_spawn", lambda: sleeper)
+    monkeypatch.delenv("CLEANBOT_NO_WARMUP", raising=False)
+    with warmup.background_warmup():
+        assert sleeper.poll() is None
+    assert sleeper.poll() is not None
+
+
+def test_the_background_process_can_be_turned_off(monkeypatch):
+    monkeypatch.setattr(warmup, "_spawn", lambda: pytest.fail("spawned"))
+    monkeypatch.setenv("CLEANBOT_NO_WARMUP", "1")
+    with warmup.background_warmup():
+        pass
+    monkeypatch.delenv("CLEANBOT_NO_WARMUP")
+    with warmup.background_warmup(enabled=False):
+        pass

@@ -1,0 +1,86 @@
+"""Record the kernels a command compiles, in the order of their first use, into
+``src/cleanbot/data/kernels.json`` (the list :mod:`cleanbot.core.warmup` compiles ahead).
+
+    python tools/record_kernels.py [--out FILE] [-- demo --out /tmp/x]
+
+runs the command (default: ``cleanbot demo`` on the home world) in a child process with an
+empty kernel cache, so that every kernel it calls is compiled and seen. Only the kernels
+called from Python are listed (those they call are compiled with them), and only the
+signatures that read back as the same numba types.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+DEFAULT_OUT = ROOT / "src" / "cleanbot" / "data" / "kernels.json"
+
+
+def _child(out: str, command: list[str]) -> int:
+    from numba.core import event
+
+    order, depth = [], [0]
+
+    class Recorder(event.Listener):
+        def on_start(self, ev):
+            disp = ev.data["dispatcher"]
+            if depth[0] == 0 and all(d is not disp for d in order):
+                order.append(disp)
+            depth[0] += 1
+
+        def on_end(self, ev):
+            depth[0] -= 1
+
+    event.register("numba:compile", Recorder())
+    from cleanbot.cli.main import run
+    from cleanbot.core.warmup import parse_signature
+
+    rc = run(command)
+    kernels = []
+    for disp in order:
+        f = disp.py_func
+        if not f.__module__.startswith("cleanbot."):
+            continue
+        sigs = []
+        for sig in disp.signatures:
+            text = repr(sig)
+            try:
+                if repr(parse_signature(text)) == text:
+                    sigs.append(text)
+            except ValueError:
+                pass
+        if sigs:
+            kernels.append({"name": f"{f.__module__}.{f.__qualname__}", "signatures": sigs})
+    doc = {"recorded_with": "cleanbot " + " ".join(command), "kernels": kernels}
+    tmp = Path(out).with_suffix(".tmp")
+    tmp.write_text(json.dumps(doc, indent=1) + "\n")
+    os.replace(tmp, out)
+    print(f"{len(kernels)} kernels -> {out}")
+    return rc
+
+
+def main() -> int:
+    args = sys.argv[1:]
+    if args[:1] == ["--child"]:
+        return _child(args[1], args[2:])
+    out = DEFAULT_OUT
+    if args[:1] == ["--out"]:
+        out, args = Path(args[1]), args[2:]
+    if args[:1] == ["--"]:
+        args = args[1:]
+    with tempfile.TemporaryDirectory() as tmp:
+        command = args or ["demo", "--out", str(Path(tmp) / "demo")]
+        env = {**os.environ, "NUMBA_CACHE_DIR": str(Path(tmp) / "cache"),
+               "CLEANBOT_NO_WARMUP": "1"}
+        return subprocess.call([sys.executable, __file__, "--child", str(out), *command],
+                               env=env)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
