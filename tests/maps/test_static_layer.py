@@ -2,10 +2,19 @@
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from cleanbot.core.errors import ConfigError
 from cleanbot.core.geometry import Pose2D
-from cleanbot.maps.costmap import Costmap2D, LayeredCostmap
+from cleanbot.core.types import LaserScan
+from cleanbot.maps.costmap import (
+    CellBounds,
+    Costmap2D,
+    LayeredCostmap,
+    ScanObservation,
+    global_costmap,
+)
 from cleanbot.maps.grid import OccupancyGrid
 from cleanbot.maps.layers.static import StaticLayer, StaticLayerParams
 
@@ -52,8 +61,39 @@ def test_set_map_rewrites_on_next_update():
     new = _grid()
     new.data[0, 0] = 100
     layer.set_map(new)
-    cm.update(None)
+    assert cm.update(None) == CellBounds(0, 1, 0, 1)  # only the changed cell is rewritten
     assert cm.costmap.data[0, 0] == 254
+    moved = OccupancyGrid(new.data.copy(), 0.5, Pose2D(1.5, 2.0))  # another geometry
+    layer.set_map(moved)
+    assert cm.update(None) == CellBounds.full((2, 3))
+
+
+def _room(rng):
+    data = np.zeros((24, 30), np.int8)
+    data[0, :] = data[-1, :] = data[:, 0] = data[:, -1] = 100
+    data[rng.random(data.shape) < 0.05] = 100
+    data[rng.random(data.shape) < 0.05] = -1
+    return OccupancyGrid(data, 0.05, Pose2D(-0.3, 0.2))
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.integers(1, 3))
+def test_a_redrawn_map_costs_the_same_as_a_fresh_costmap(seed, n):
+    rng = np.random.default_rng(seed)
+    grid = _room(rng)
+    cm = global_costmap(grid, inscribed_radius=0.1)
+    scan = LaserScan(np.full(90, 0.4), -np.pi, 2 * np.pi / 90, 0.05, 3.5)
+    cm.update(Pose2D(0.4, 0.8), ScanObservation(scan, Pose2D(0.4, 0.8)))
+    for _ in range(n):  # a few patches of the map change, as SLAM redraws it
+        new = grid.data.copy()
+        r, c = rng.integers(1, 20), rng.integers(1, 26)
+        new[r:r + 3, c:c + 3] = rng.choice(np.array([0, 100, -1], np.int8), (3, 3))
+        grid = OccupancyGrid(new, grid.resolution, grid.origin)
+        cm.layer("static").set_map(grid)
+        cm.update(Pose2D(0.4, 0.8))
+    fresh = global_costmap(grid, inscribed_radius=0.1)
+    fresh.update(Pose2D(0.4, 0.8), ScanObservation(scan, Pose2D(0.4, 0.8)))
+    np.testing.assert_array_equal(cm.costmap.data, fresh.costmap.data)
 
 
 def test_param_validation():

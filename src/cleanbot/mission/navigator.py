@@ -192,7 +192,8 @@ class Navigator:
         """Replace the map both costmaps are built on (a SLAM map that grew or changed).
 
         The global costmap follows the new geometry (sensed obstacles in the overlap are
-        kept); the rolling local costmap keeps its window and re-reads the map."""
+        kept), or on the same geometry rewrites the cells near those that changed; the
+        rolling local costmap keeps its window and re-reads the map."""
         self._grid = grid
         self._static_costmap = self._floor_costmap = None
         for costmap in (self.global_costmap, self.local_costmap):
@@ -202,9 +203,7 @@ class Navigator:
         same = (gm.shape == grid.shape and abs(gm.resolution - grid.resolution) < 1e-12
                 and abs(gm.origin.x - grid.origin.x) < 1e-9
                 and abs(gm.origin.y - grid.origin.y) < 1e-9)
-        if same:
-            self.global_costmap.mark_dirty()
-        else:
+        if not same:  # (the same geometry: the static layer rewrites what changed)
             self.global_costmap.resize(grid.height, grid.width, grid.resolution,
                                        grid.origin.x, grid.origin.y)
             self._workspace = AStarWorkspace(grid.shape)

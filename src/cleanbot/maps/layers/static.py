@@ -60,6 +60,7 @@ class StaticLayer:
         self._grid = grid
         self._costs = self._convert(grid)
         self._dirty = True
+        self._changed = CellBounds.empty()  # map cells changed by set_map since the update
 
     def _convert(self, grid: OccupancyGrid) -> np.ndarray:
         p = self.params
@@ -82,10 +83,26 @@ class StaticLayer:
 
     def set_map(self, grid: OccupancyGrid) -> None:
         """Replace the map (e.g. a new SLAM map). When its geometry changes the owner must
-        :meth:`~cleanbot.maps.costmap.LayeredCostmap.resize` the costmap to match."""
+        :meth:`~cleanbot.maps.costmap.LayeredCostmap.resize` the costmap to match.
+
+        A map of the same geometry as the last one (the SLAM map redrawn on the same
+        canvas) rewrites, on a master aligned with it, only the box of the cells whose cost
+        changed (the inflation layer grows it by its radius): the same costs as a full
+        rewrite, for a fraction of the work."""
+        old_grid, old = self._grid, self._costs
         self._grid = grid
         self._costs = self._convert(grid)
-        self._dirty = True
+        same = (old.shape == self._costs.shape and old_grid.resolution == grid.resolution
+                and old_grid.origin == grid.origin)
+        if not same:
+            self._dirty = True
+            return
+        rows = np.flatnonzero((old != self._costs).any(axis=1))
+        if len(rows):
+            cols = np.flatnonzero((old[rows[0]:rows[-1] + 1]
+                                   != self._costs[rows[0]:rows[-1] + 1]).any(axis=0))
+            self._changed = self._changed.union(
+                CellBounds(int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1))
 
     def _aligned(self, master: Costmap2D) -> bool:
         g = self._grid
@@ -108,10 +125,11 @@ class StaticLayer:
         observations: Sequence[ScanObservation],
         bounds: CellBounds,
     ) -> CellBounds:
-        if self._dirty:
+        changed, self._changed = self._changed, CellBounds.empty()
+        if self._dirty or (not changed.is_empty and not self._aligned(master)):
             self._dirty = False
             return bounds.union(CellBounds.full(master.shape))
-        return bounds
+        return bounds.union(changed)
 
     def _costs_for(self, master: Costmap2D, bounds: CellBounds) -> np.ndarray:
         if self._aligned(master):
