@@ -35,9 +35,17 @@ def test_signatures_read_back_as_numba_types():
     assert parse_signature("(bool, Literal[int](254), omitted(default=True))") == (
         types.boolean, types.literal(254), types.Omitted(True))
     assert parse_signature("float32") == (types.float32,)
-    for junk in ("__import__('os')", "(float64, nosuchtype)", "(1, 2)", "(float64"):
+    for junk in ("__import__('os')", "(float64, nosuchtype)", "(1, 2)", "(float64",
+                 "config.os.system('exit 3')", "np.zeros(3)", "().__class__",
+                 "ctypes.CDLL(None)", "[float64]", "(float64, lambda: 0)"):
         with pytest.raises(ValueError):
             parse_signature(junk)
+
+
+def test_only_numba_type_names_are_read():
+    ns = warmup._namespace()
+    assert "float64" in ns and "Array" in ns and "UniTuple" in ns
+    assert not {"np", "config", "ctypes", "warnings", "os", "sys"} & set(ns)
 
 
 def test_resolve_refuses_what_is_not_a_cached_kernel():
@@ -55,7 +63,7 @@ def test_warm_compiles_into_an_empty_cache_then_finds_it_there(tmp_path):
          "signatures": ["(float64,)", "(float64, float64)"]},  # the second: wrong arity
     ]}))
     code = ("import sys; from cleanbot.core.warmup import load_manifest, warm; "
-            "print(*warm(load_manifest(sys.argv[1])))")
+            "c = warm(load_manifest(sys.argv[1])); print(c['compiled'], c['cached'])")
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
 
     def run():
@@ -68,18 +76,47 @@ def test_warm_compiles_into_an_empty_cache_then_finds_it_there(tmp_path):
     assert run() == ["0", "1"]  # the next process loads it
 
 
-def test_a_warm_cache_stops_the_background_pass_at_its_first_kernel(monkeypatch):
+def test_kernels_already_in_the_process_count_apart_and_a_stop_request_ends_the_pass(
+        monkeypatch):
     calls = []
     monkeypatch.setattr(warmup, "resolve", lambda name: calls.append(name) or resolve(
         "cleanbot.slam.scan_matching._wrap"))
     kernels = [Kernel("a", ("(float64,)",)), Kernel("b", ("(float64,)",))]
     warmup.warm(kernels)  # compiled (or loaded) in this process now
     calls.clear()
-    assert warmup.warm(kernels, stop_when_cached=True) == (0, 1)
-    assert calls == ["a"]
-    calls.clear()
-    assert warmup.warm(kernels) == (0, 2)
+    # already in this process: not a disk cache hit, so the pass goes on
+    assert warmup.warm(kernels, stop_when_cached=True) == {
+        "compiled": 0, "cached": 0, "present": 2}
     assert calls == ["a", "b"]
+    calls.clear()
+    monkeypatch.setitem(warmup._stop, "requested", True)  # asked to stop: nothing more
+    assert sum(warmup.warm(kernels).values()) == 0 and calls == []
+
+
+def _tiny_manifest(tmp_path):
+    manifest = tmp_path / "kernels.json"
+    manifest.write_text(json.dumps({"kernels": [
+        {"name": "cleanbot.slam.scan_matching._wrap", "signatures": ["(float64,)"]},
+        {"name": "cleanbot.core.linalg.solve_sym3", "signatures": [
+            f"(Array(float64, 2, '{o}', False, aligned=True), "
+            f"Array(float64, 1, '{o}', False, aligned=True), "
+            f"Array(float64, 1, '{o}', False, aligned=True))" for o in "CA"]},
+    ]}))
+    return manifest
+
+
+def test_the_background_process_compiles_the_list_into_the_cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "cache"))
+    proc = warmup._spawn(_tiny_manifest(tmp_path))
+    assert proc is not None and proc.wait(timeout=120) == 0
+    made = {p.name.split("-")[0] for p in (tmp_path / "cache").rglob("*.nbi")}
+    assert made == {"scan_matching._wrap"}  # the two-signature entry is left alone
+    # the next pass finds its first kernel on the disk and stops there
+    out = subprocess.run([sys.executable, "-c", (
+        "import sys; from cleanbot.core.warmup import load_manifest, warm; "
+        "print(warm(load_manifest(sys.argv[1]), stop_when_cached=True))"),
+        str(_tiny_manifest(tmp_path))], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "{'compiled': 0, 'cached': 1, 'present': 0}"
 
 
 def test_the_background_process_ends_with_the_block(monkeypatch):

@@ -69,30 +69,38 @@ def test_set_map_rewrites_on_next_update():
 
 
 def _room(rng):
-    data = np.zeros((24, 30), np.int8)
+    data = np.zeros((40, 50), np.int8)
     data[0, :] = data[-1, :] = data[:, 0] = data[:, -1] = 100
     data[rng.random(data.shape) < 0.05] = 100
     data[rng.random(data.shape) < 0.05] = -1
     return OccupancyGrid(data, 0.05, Pose2D(-0.3, 0.2))
 
 
-@settings(max_examples=25, deadline=None)
-@given(seed=st.integers(0, 10_000), n=st.integers(1, 3))
-def test_a_redrawn_map_costs_the_same_as_a_fresh_costmap(seed, n):
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 10_000), updates=st.lists(st.integers(1, 3), min_size=1,
+                                                     max_size=3),
+       radius=st.sampled_from([0.0, 0.55]))
+def test_a_redrawn_map_costs_the_same_as_a_fresh_costmap(seed, updates, radius):
+    # (inflation radius 0: the rewritten box is exactly the changed cells' box)
+    from cleanbot.maps.layers.inflation import InflationLayerParams
+
     rng = np.random.default_rng(seed)
     grid = _room(rng)
-    cm = global_costmap(grid, inscribed_radius=0.1)
+    infl = InflationLayerParams(inflation_radius=radius)
+    cm = global_costmap(grid, inscribed_radius=0.1, inflation=infl)
     scan = LaserScan(np.full(90, 0.4), -np.pi, 2 * np.pi / 90, 0.05, 3.5)
-    cm.update(Pose2D(0.4, 0.8), ScanObservation(scan, Pose2D(0.4, 0.8)))
-    for _ in range(n):  # a few patches of the map change, as SLAM redraws it
-        new = grid.data.copy()
-        r, c = rng.integers(1, 20), rng.integers(1, 26)
-        new[r:r + 3, c:c + 3] = rng.choice(np.array([0, 100, -1], np.int8), (3, 3))
-        grid = OccupancyGrid(new, grid.resolution, grid.origin)
-        cm.layer("static").set_map(grid)
-        cm.update(Pose2D(0.4, 0.8))
-    fresh = global_costmap(grid, inscribed_radius=0.1)
-    fresh.update(Pose2D(0.4, 0.8), ScanObservation(scan, Pose2D(0.4, 0.8)))
+    at = Pose2D(0.4, 0.8)
+    cm.update(at, ScanObservation(scan, at))
+    for n in updates:  # patches of the map change, as SLAM redraws it, n times an update
+        for _ in range(n):
+            new = grid.data.copy()
+            r, c = rng.integers(1, 36), rng.integers(1, 46)
+            new[r:r + 3, c:c + 3] = rng.choice(np.array([0, 100, -1], np.int8), (3, 3))
+            grid = OccupancyGrid(new, grid.resolution, grid.origin)
+            cm.layer("static").set_map(grid)
+        cm.update(at)
+    fresh = global_costmap(grid, inscribed_radius=0.1, inflation=infl)
+    fresh.update(at, ScanObservation(scan, at))
     np.testing.assert_array_equal(cm.costmap.data, fresh.costmap.data)
 
 

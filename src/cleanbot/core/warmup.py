@@ -6,9 +6,19 @@ project's two-core machine) and caches it on disk. A closed loop runs on one thr
 starts :func:`background_warmup`, a second process that compiles the kernels the
 mission calls, in the reverse order of their first use, into the same cache. The mission
 compiles from the front as it goes, takes from the cache what the second process has
-already written, and the two meet halfway: the first ``cleanbot demo`` on the home world
-took 79.4 s wall with 35.1 s of compiling, and 54.8 s with 15.0 s of it when warmed
-this way. With a warm cache the second process finds its first kernel cached and stops.
+already written, and the two meet halfway: two first ``cleanbot demo`` runs on the home
+world took 82.9 and 78.6 s wall (39.5 and 34.6 s of it compiling) without it, and 59.0
+and 56.3 s (16.3 and 16.4 s) with it, run in turn. With a warm cache the second process
+finds its first kernel cached and stops.
+
+numba writes a kernel's cache as two files (an index, then the code) with no lock, so the
+second process never stops in the middle of a kernel: told to stop (the mission is over,
+Ctrl-C), it finishes the kernel at hand first, and it stops by itself when its parent is
+gone. Kernels with more than one signature are left to the mission (two processes saving
+different signatures of one kernel at the same moment could pair an index entry with the
+other's code); they are the simulator's contact and cliff tests, which the mission calls
+first anyway. (A listed kernel the mission calls with another signature too keeps that
+small chance.)
 
 The kernels and their signatures come from ``data/kernels.json``, recorded from a
 ``cleanbot demo`` with an empty cache by ``tools/record_kernels.py``. An entry that no
@@ -16,14 +26,17 @@ longer fits the code (renamed, new arguments) is skipped: a stale list costs tim
 idle core, never a wrong result, for a kernel always compiles for the arguments it is
 really called with.
 
-``python -m cleanbot.core.warmup`` compiles the whole list in the foreground.
+``python -m cleanbot.core.warmup [--manifest FILE]`` compiles the whole list in the
+foreground.
 """
 
 from __future__ import annotations
 
+import ast
 import importlib
 import json
 import os
+import signal
 import subprocess
 import sys
 from collections.abc import Iterator
@@ -33,6 +46,8 @@ from importlib import resources
 from pathlib import Path
 
 __all__ = ["Kernel", "load_manifest", "parse_signature", "resolve", "warm", "background_warmup"]
+
+_stop = {"requested": False}
 
 
 @dataclass(frozen=True)
@@ -62,21 +77,36 @@ class _Literal:
         return types.literal
 
 
+_NODES = (ast.Expression, ast.Tuple, ast.Call, ast.Name, ast.Subscript, ast.Constant,
+          ast.keyword, ast.Load)
+
+
 def _namespace() -> dict:
+    """The names a signature may use: numba's types and type classes, nothing else."""
     from numba.core import types
 
-    ns = {k: v for k, v in vars(types).items() if not k.startswith("_")}
+    ns = {k: v for k, v in vars(types).items() if not k.startswith("_")
+          and (isinstance(v, types.Type) or (isinstance(v, type) and issubclass(v, types.Type)))}
     ns.update(omitted=lambda default: types.Omitted(default), Literal=_Literal(),
-              bool=types.boolean, int=int, float=float, str=str, __builtins__={})
+              bool=types.boolean, int=int, float=float, str=str)
     return ns
 
 
 def parse_signature(text: str) -> tuple:
     """The numba argument types written as ``repr`` of a compiled signature, e.g.
     ``"(Array(float64, 1, 'C', False, aligned=True), int64)"``; ``ValueError`` if it is
-    not one."""
+    not one. Only calls of numba's type names on constants are read: no attribute, no
+    other name, nothing else is evaluated."""
     try:
-        sig = eval(text, _namespace())  # the packaged list: names of numba types only
+        tree = ast.parse(text, mode="eval")
+    except SyntaxError:
+        raise ValueError(f"not a signature: {text!r}") from None
+    ns = _namespace()
+    for node in ast.walk(tree):
+        if not isinstance(node, _NODES) or (isinstance(node, ast.Name) and node.id not in ns):
+            raise ValueError(f"not a signature: {text!r}")
+    try:
+        sig = eval(compile(tree, "<signature>", "eval"), {"__builtins__": {}}, ns)
     except Exception as exc:
         raise ValueError(f"not a signature: {text!r} ({exc})") from None
     if not isinstance(sig, tuple):
@@ -104,18 +134,25 @@ def resolve(name: str):
     return obj
 
 
-def warm(kernels: list[Kernel], *, stop_when_cached: bool = False) -> tuple[int, int]:
-    """Compile (or load from the cache) ``kernels`` in the given order; entries that do not
-    fit the code are skipped. Returns (kernels compiled, kernels found ready: in the cache
-    or already in this process). With ``stop_when_cached``, stop as soon as the first
-    kernel is found ready (the cache is warm)."""
-    compiled = ready = 0
+def warm(kernels: list[Kernel], *, stop_when_cached: bool = False,
+         single_only: bool = False) -> dict[str, int]:
+    """Compile ``kernels`` in the given order (or load them from the disk cache); entries
+    that do not fit the code are skipped, and with ``single_only`` the kernels listed with
+    more than one signature. Returns how many kernels were ``compiled`` here, ``cached``
+    (loaded from the disk) and ``present`` (already compiled in this process). With
+    ``stop_when_cached``, stop when the first kernel comes from the disk (a warm cache).
+    Between two kernels it stops when asked to (:func:`_request_stop`)."""
+    counts = {"compiled": 0, "cached": 0, "present": 0}
     for kernel in kernels:
+        if _stop["requested"]:
+            break
+        if single_only and len(kernel.signatures) > 1:
+            continue
         try:
             disp = resolve(kernel.name)
         except LookupError:
             continue
-        built = found = 0
+        seen = set()
         for text in kernel.signatures:
             try:
                 sig = parse_signature(text)
@@ -125,25 +162,47 @@ def warm(kernels: list[Kernel], *, stop_when_cached: bool = False) -> tuple[int,
                 disp.compile(sig)
             except Exception:  # a stale entry: the code changed since it was recorded
                 continue
-            if len(disp.overloads) > n and sum(disp.stats.cache_hits.values()) == hits:
-                built += 1
+            if len(disp.overloads) == n:
+                seen.add("present")
+            elif sum(disp.stats.cache_hits.values()) > hits:
+                seen.add("cached")
             else:
-                found += 1
-        if built:
-            compiled += 1
-        elif found:
-            ready += 1
-            if stop_when_cached and compiled == 0 and ready == 1:
+                seen.add("compiled")
+        for kind in ("compiled", "cached", "present"):
+            if kind in seen:
+                counts[kind] += 1
                 break
-    return compiled, ready
+        if stop_when_cached and seen == {"cached"} and sum(counts.values()) == 1:
+            break
+    return counts
 
 
-def _spawn() -> subprocess.Popen | None:
+def _request_stop(*_args) -> None:
+    _stop["requested"] = True
+
+
+def _watch_parent(parent: int) -> None:
+    """Stop after the kernel at hand when the process ``parent`` is gone."""
+    import threading
+    import time
+
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        _request_stop()
+
+    threading.Thread(target=watch, daemon=True).start()
+
+
+def _spawn(manifest: str | Path | None = None) -> subprocess.Popen | None:
+    cmd = [sys.executable, "-P", "-m", "cleanbot.core.warmup", "--background",
+           "--parent", str(os.getpid())]
+    if manifest is not None:
+        cmd += ["--manifest", str(manifest)]
     try:
         return subprocess.Popen(
-            [sys.executable, "-m", "cleanbot.core.warmup", "--background"],
-            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-            env={**os.environ, "NUMBA_NUM_THREADS": "1"},
+            cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL, env={**os.environ, "NUMBA_NUM_THREADS": "1"},
         )
     except OSError:
         return None
@@ -152,34 +211,54 @@ def _spawn() -> subprocess.Popen | None:
 @contextmanager
 def background_warmup(enabled: bool = True) -> Iterator[None]:
     """Compile the mission's kernels in a second, low-priority process while the block
-    runs (see the module's text); the process is stopped when the block ends. The
-    environment variable ``CLEANBOT_NO_WARMUP=1`` turns it off (to record the list, or to
-    time a cold first run)."""
+    runs (see the module's text); when the block ends the process is asked to stop and
+    waited for (it finishes the kernel at hand: a few seconds at most). The environment
+    variable ``CLEANBOT_NO_WARMUP=1`` turns it off (to record the list, or to time a cold
+    first run)."""
     proc = _spawn() if enabled and os.environ.get("CLEANBOT_NO_WARMUP") != "1" else None
     try:
         yield
     finally:
-        if proc is not None and proc.poll() is None:
-            proc.terminate()  # the cache's files are replaced whole: nothing half-written
-            try:
-                proc.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                proc.kill()
+        if proc is not None:
+            _stop_process(proc)
+
+
+def _stop_process(proc: subprocess.Popen, grace: float = 15.0) -> None:
+    if proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(timeout=grace)
+        except subprocess.TimeoutExpired:
+            proc.kill()  # (a kernel compiles in seconds: this one hangs)
+            proc.wait()
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = sys.argv[1:] if argv is None else argv
-    background = "--background" in args
-    kernels = load_manifest()
-    if background:
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="python -m cleanbot.core.warmup",
+                                 description="Compile the mission's kernels into the cache.")
+    ap.add_argument("--manifest", default=None, help="kernel list (default: the packaged one)")
+    ap.add_argument("--background", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--parent", type=int, default=None, help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    kernels = load_manifest(args.manifest)
+    if args.background:
+        # stop between kernels, never inside one: on SIGTERM from the parent, and when the
+        # parent is gone; Ctrl-C in the terminal is for the parent, which then stops us
+        signal.signal(signal.SIGTERM, _request_stop)
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        if args.parent is not None:
+            _watch_parent(args.parent)
         try:
             os.nice(10)  # the mission's own compiling and driving come first
         except OSError:
             pass
-        kernels = kernels[::-1]
-    compiled, cached = warm(kernels, stop_when_cached=background)
-    if not background:
-        print(f"{compiled} kernels compiled, {cached} already cached")
+        warm(kernels[::-1], stop_when_cached=True, single_only=True)
+        return 0
+    counts = warm(kernels)
+    print(f"{counts['compiled']} kernels compiled, {counts['cached']} loaded from the cache, "
+          f"{counts['present']} compiled with another")
     return 0
 
 
