@@ -214,3 +214,21 @@ def test_the_tour_sends_the_robot_to_the_far_side_first_when_the_run_ends_near()
     assert tour.select(found, home).best.goal.x > 2.0
     nohome = PathCostSelector(SelectionParams(tour_candidates=6, tour_home=False))
     assert nohome.select(found, home).best.goal.x < 2.0
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.integers(0, 60), k=st.integers(1, 8),
+       spacing=st.sampled_from([0.0, 1.0, 2.5, 6.0]))
+def test_goal_samples_are_spread_greedily_best_first(seed, n, k, spacing):
+    from cleanbot.exploration.selection import _spread
+
+    rng = np.random.default_rng(seed)
+    rr, cc = rng.integers(0, 20, n), rng.integers(0, 20, n)
+    order = rng.permutation(n)
+    picked: list[int] = []  # the rule, one candidate at a time
+    for i in order:
+        if all((rr[i] - rr[j]) ** 2 + (cc[i] - cc[j]) ** 2 >= spacing**2 for j in picked):
+            picked.append(int(i))
+            if len(picked) >= k:
+                break
+    assert _spread(order, rr, cc, k, spacing).tolist() == picked

@@ -568,13 +568,25 @@ class PathCostSelector(FrontierSelector):
 def _spread(order: np.ndarray, rr: np.ndarray, cc: np.ndarray, k: int, spacing: float
             ) -> np.ndarray:
     """Up to ``k`` of the indices ``order`` (best first), each at least ``spacing`` cells
-    from those picked before it."""
+    from those picked before it.
+
+    >>> _spread(np.array([0, 1, 2, 3]), np.array([0, 0, 5, 1]), np.array([0, 1, 0, 0]), 3, 2.0)
+    array([0, 2])
+    """
+    order = np.asarray(order, np.int64)
+    r = np.asarray(rr)[order]
+    c = np.asarray(cc)[order]
+    allowed = np.ones(len(order), bool)  # not within ``spacing`` of a pick so far
     out: list[int] = []
-    for i in order:
-        if all((rr[i] - rr[j]) ** 2 + (cc[i] - cc[j]) ** 2 >= spacing * spacing for j in out):
-            out.append(int(i))
-            if len(out) >= k:
-                break
+    at = 0
+    while len(out) < k:
+        left = np.flatnonzero(allowed[at:])
+        if len(left) == 0:
+            break
+        i = at + int(left[0])
+        out.append(int(order[i]))
+        allowed &= (r - r[i]) ** 2 + (c - c[i]) ** 2 >= spacing * spacing
+        at = i + 1
     return np.asarray(out, np.int64)
 
 
