@@ -176,6 +176,46 @@ def _summary(plan, grid, robot, run=None) -> dict:
     return out
 
 
+def _clean(zone, room, all_rooms, order, rooms_file, world, map_, edge, seed, out,
+           summary) -> None:
+    """``cleanbot clean``: a zone, or named rooms, planned, driven and reported."""
+    if room or all_rooms:
+        if zone is not None:
+            from cleanbot.core.errors import ConfigError
+
+            raise ConfigError("give either --zone or --room/--all, not both")
+        _clean_rooms(world, map_, rooms_file, room, all_rooms, order, seed, out, summary)
+        return
+    from cleanbot.coverage.planner import CoverageParams, plan_coverage
+    from cleanbot.coverage.tracker import CoverageTracker
+    from cleanbot.io.atomic import atomic_write_text
+    from cleanbot.mission.coverage_execution import coverage_navigator, execute_plan
+    from cleanbot.sim.simulator import Simulator
+    from cleanbot.viz.coverage import save_coverage_picture
+
+    w, grid, z, keep, robot = _setup(world, map_, zone, None, seed)
+    sim = Simulator(w, robot, seed=seed)
+    p = plan_coverage(grid, z, robot, start=sim.pose, keepout=keep,
+                      params=CoverageParams(edge_pass=edge))
+    tracker = CoverageTracker(grid, robot.cleaning_width, p.regions.window)
+    nav = coverage_navigator(sim, grid, robot, keepout=keep, tracker=tracker)
+    run = execute_plan(nav, p, tracker)
+    info = _summary(p, grid, robot, run)
+    save_coverage_picture(grid, p, out, run=run, world=w if map_ is None else None,
+                          title=f"cleaned {100 * run.coverage:.1f} % of the reachable "
+                                f"area, {run.distance:.1f} m, {run.duration:.0f} s")
+    atomic_write_text(summary, json.dumps(info, indent=2) + "\n")
+    status = "done" if run.succeeded else f"INCOMPLETE ({', '.join(run.reasons)})"
+    typer.echo(
+        f"{status}: cleaned {100 * run.coverage:.1f} % of the reachable area "
+        f"(planned {100 * info['plan_coverage']:.1f} %), {run.distance:.1f} m in "
+        f"{run.duration:.0f} s simulated, {run.collisions} collisions, "
+        f"{len(p.skipped)} skipped; wrote {out} and {summary}"
+    )
+    if not run.succeeded:
+        raise typer.Exit(1)
+
+
 def register(app: typer.Typer) -> None:
     zone_help = 'Zone polygon "x1,y1 x2,y2 x3,y3 ..." in metres (map frame).'
 
@@ -238,38 +278,8 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Plan a zig-zag route for a zone (or rooms), drive it in the simulator, report the
         coverage."""
-        if room or all_rooms:
-            if zone is not None:
-                from cleanbot.core.errors import ConfigError
+        from cleanbot.core.warmup import background_warmup
 
-                raise ConfigError("give either --zone or --room/--all, not both")
-            _clean_rooms(world, map_, rooms_file, room, all_rooms, order, seed, out, summary)
-            return
-        from cleanbot.coverage.planner import CoverageParams, plan_coverage
-        from cleanbot.coverage.tracker import CoverageTracker
-        from cleanbot.io.atomic import atomic_write_text
-        from cleanbot.mission.coverage_execution import coverage_navigator, execute_plan
-        from cleanbot.sim.simulator import Simulator
-        from cleanbot.viz.coverage import save_coverage_picture
-
-        w, grid, z, keep, robot = _setup(world, map_, zone, None, seed)
-        sim = Simulator(w, robot, seed=seed)
-        p = plan_coverage(grid, z, robot, start=sim.pose, keepout=keep,
-                          params=CoverageParams(edge_pass=edge))
-        tracker = CoverageTracker(grid, robot.cleaning_width, p.regions.window)
-        nav = coverage_navigator(sim, grid, robot, keepout=keep, tracker=tracker)
-        run = execute_plan(nav, p, tracker)
-        info = _summary(p, grid, robot, run)
-        save_coverage_picture(grid, p, out, run=run, world=w if map_ is None else None,
-                              title=f"cleaned {100 * run.coverage:.1f} % of the reachable "
-                                    f"area, {run.distance:.1f} m, {run.duration:.0f} s")
-        atomic_write_text(summary, json.dumps(info, indent=2) + "\n")
-        status = "done" if run.succeeded else f"INCOMPLETE ({', '.join(run.reasons)})"
-        typer.echo(
-            f"{status}: cleaned {100 * run.coverage:.1f} % of the reachable area "
-            f"(planned {100 * info['plan_coverage']:.1f} %), {run.distance:.1f} m in "
-            f"{run.duration:.0f} s simulated, {run.collisions} collisions, "
-            f"{len(p.skipped)} skipped; wrote {out} and {summary}"
-        )
-        if not run.succeeded:
-            raise typer.Exit(1)
+        with background_warmup():
+            _clean(zone, room, all_rooms, order, rooms_file, world, map_, edge, seed, out,
+                   summary)

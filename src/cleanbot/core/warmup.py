@@ -3,8 +3,9 @@
 The first run after an install compiles every kernel it calls (about 35 s on this
 project's two-core machine) and caches it on disk. A closed loop runs on one thread
 (:func:`cleanbot.core.jit.serial_kernels`), so the other core is free: a long command
-starts :func:`background_warmup`, a second process that compiles the kernels the
-mission calls, in the reverse order of their first use, into the same cache. The mission
+(``demo``, ``resume``, ``explore``, ``clean``) starts :func:`background_warmup`, a second
+process that compiles the kernels the mission calls, in the reverse order of their first
+use, into the same cache. The mission
 compiles from the front as it goes, takes from the cache what the second process has
 already written, and the two meet halfway: two first ``cleanbot demo`` runs on the home
 world took 82.9 and 78.6 s wall (39.5 and 34.6 s of it compiling) without it, and 59.0
