@@ -5,12 +5,11 @@ project's two-core machine) and caches it on disk. A closed loop runs on one thr
 (:func:`cleanbot.core.jit.serial_kernels`), so the other core is free: a long command
 (``demo``, ``resume``, ``explore``, ``clean``) starts :func:`background_warmup`, a second
 process that compiles the kernels the mission calls, in the reverse order of their first
-use, into the same cache. The mission
-compiles from the front as it goes, takes from the cache what the second process has
-already written, and the two meet halfway: two first ``cleanbot demo`` runs on the home
-world took 82.9 and 78.6 s wall (39.5 and 34.6 s of it compiling) without it, and 59.0
-and 56.3 s (16.3 and 16.4 s) with it, run in turn. With a warm cache the second process
-finds its first kernel cached and stops.
+use, into the same cache. The mission compiles from the front as it goes, takes from the
+cache what the second process has already written, and the two meet halfway: two first
+``cleanbot demo`` runs on the home world took 82.9 and 78.6 s wall (39.5 and 34.6 s of it
+compiling) without it, and 59.0 and 56.3 s (16.3 and 16.4 s) with it, run in turn. With
+a warm cache the second process finds its first kernel cached and stops.
 
 numba writes a kernel's cache as two files (an index, then the code) with no lock, so the
 second process never stops in the middle of a kernel: told to stop (the mission is over,
