@@ -6,7 +6,8 @@
 runs the command (default: ``cleanbot demo`` on the home world) in a child process with an
 empty kernel cache, so that every kernel it calls is compiled and seen. Only the kernels
 called from Python are listed (those they call are compiled with them), and only the
-signatures that read back as the same numba types.
+signatures that read back as the same numba types. A command that fails or compiles
+nothing leaves the list as it was; the new list replaces the old one whole.
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ def _child(out: str, command: list[str]) -> int:
     event.register("numba:compile", Recorder())
     from cleanbot.cli.main import run
     from cleanbot.core.warmup import parse_signature
+    from cleanbot.io.atomic import atomic_write_text
 
     rc = run(command)
     kernels = []
@@ -57,10 +59,12 @@ def _child(out: str, command: list[str]) -> int:
                 pass
         if sigs:
             kernels.append({"name": f"{f.__module__}.{f.__qualname__}", "signatures": sigs})
+    if rc != 0 or not kernels:  # a failed command, or one that compiled nothing: keep the list
+        print(f"cleanbot {' '.join(command)}: exit {rc}, {len(kernels)} kernels compiled; "
+              f"{out} left as it was", file=sys.stderr)
+        return rc or 1
     doc = {"recorded_with": "cleanbot " + " ".join(command), "kernels": kernels}
-    tmp = Path(out).with_suffix(".tmp")
-    tmp.write_text(json.dumps(doc, indent=1) + "\n")
-    os.replace(tmp, out)
+    atomic_write_text(Path(out), json.dumps(doc, indent=1) + "\n")
     print(f"{len(kernels)} kernels -> {out}")
     return rc
 
