@@ -48,9 +48,17 @@ def test_only_numba_type_names_are_read():
     assert not {"np", "config", "ctypes", "warnings", "os", "sys"} & set(ns)
 
 
+def test_resolve_finds_both_kernels_of_a_parallel_kernel():
+    from cleanbot.control.dwa import rollout_scores
+
+    assert resolve("cleanbot.control.dwa.rollout_scores") is rollout_scores.parallel
+    assert resolve("cleanbot.control.dwa.rollout_scores_serial") is rollout_scores.serial
+
+
 def test_resolve_refuses_what_is_not_a_cached_kernel():
     for name in ("cleanbot.core.nosuchmodule.f", "cleanbot.core.geometry.nosuchname",
-                 "cleanbot.core.geometry.Pose2D", "nomodule"):
+                 "cleanbot.core.geometry.Pose2D", "nomodule",
+                 "cleanbot.core.geometry.Pose2D_serial", "cleanbot.core.geometry.nosuch_serial"):
         with pytest.raises(LookupError):
             resolve(name)
 

@@ -47,6 +47,7 @@ import numpy as np
 from numba import njit, prange
 
 from cleanbot.core.errors import ConfigError
+from cleanbot.core.jit import parallel_kernel
 from cleanbot.core.geometry import Pose2D
 from cleanbot.core.types import Twist
 from cleanbot.maps.distance import nearest_square
@@ -308,7 +309,7 @@ def _arc_free(costs, res, ox, oy, x, y, th, v, w, length, sim_dt, lethal, unknow
     return True
 
 
-@njit(cache=True, parallel=True)
+@parallel_kernel
 def rollout_scores(
     costs,
     res,

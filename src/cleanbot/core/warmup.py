@@ -121,11 +121,20 @@ def parse_signature(text: str) -> tuple:
 def resolve(name: str):
     """The compiled function (a numba dispatcher with a disk cache) named ``module.qualname``;
     ``LookupError`` if there is none."""
+    from cleanbot.core.jit import SERIAL_SUFFIX, ParallelKernel
+
     module, _, attr = name.rpartition(".")
     try:
-        obj = getattr(importlib.import_module(module), attr)
+        mod = importlib.import_module(module)
+        obj = getattr(mod, attr, None)
+        if obj is None and attr.endswith(SERIAL_SUFFIX):  # a parallel kernel's twin
+            obj = getattr(getattr(mod, attr[: -len(SERIAL_SUFFIX)]), "serial")
+        elif obj is None:
+            raise AttributeError(f"module {module} has no {attr}")
     except (ImportError, AttributeError, ValueError) as exc:
         raise LookupError(f"no kernel {name} ({exc})") from None
+    if isinstance(obj, ParallelKernel):
+        obj = obj.parallel
     from numba.core.caching import NullCache
     from numba.core.dispatcher import Dispatcher
 

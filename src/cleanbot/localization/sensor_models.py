@@ -38,6 +38,7 @@ import numpy as np
 from numba import njit, prange
 
 from cleanbot.core.errors import ConfigError
+from cleanbot.core.jit import parallel_kernel
 from cleanbot.core.geometry import Pose2D, compose_arrays, wrap_angle
 from cleanbot.core.linalg import solve_sym3
 from cleanbot.core.types import LaserScan
@@ -155,7 +156,7 @@ def make_beams(
     )
 
 
-@njit(cache=True, parallel=True)
+@parallel_kernel
 def _log_likelihoods_free(px, py, pth, ex, ey, hit, qx, qy, table, occ, outside, log_rand,
                           log_best, inv_res, out):
     """Free-space-aware scan log-likelihood of every particle (grid frame).
@@ -200,7 +201,7 @@ def _log_likelihoods_free(px, py, pth, ex, ey, hit, qx, qy, table, occ, outside,
         out[i] = tot
 
 
-@njit(cache=True, parallel=True)
+@parallel_kernel
 def _log_likelihoods(px, py, pth, bx, by, table, outside, inv_res, out):
     """Sum over beams of ``table[cell of end point]`` for every particle (grid frame)."""
     h, w = table.shape
@@ -515,7 +516,7 @@ def _refine_one(g, pts, dist, res, huber, outlier, iterations):
     return used
 
 
-@njit(cache=True, parallel=True)
+@parallel_kernel
 def _refine_many(poses, pts, dist, res, huber, outlier, iterations):
     """Gauss–Newton refinement of every grid-frame pose in place (3x3 solves by Cramer)."""
     for k in prange(poses.shape[0]):

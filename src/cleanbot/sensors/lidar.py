@@ -21,6 +21,7 @@ import numpy as np
 from numba import njit, prange
 
 from cleanbot.core.errors import ConfigError
+from cleanbot.core.jit import parallel_kernel
 from cleanbot.core.geometry import Pose2D
 from cleanbot.core.types import LaserScan
 from cleanbot.robot.model import LidarSpec
@@ -184,7 +185,7 @@ def _cast_grid(blocked, dist, inv_res, gx, gy, dx, dy, t_stop):
     return np.inf
 
 
-@njit(cache=True, parallel=True)
+@parallel_kernel
 def _cast_scan(blocked, dist, res, ox, oy, x, y, theta, angles, max_range, circles, out):
     inv_res = 1.0 / res
     gx = (x - ox) * inv_res
@@ -209,10 +210,13 @@ def _cast_scan(blocked, dist, res, ox, oy, x, y, theta, angles, max_range, circl
         out[i] = hit
 
 
-@njit(cache=True)
+_cast_scan_serial = _cast_scan.serial  # for compiled callers
+
+
+@parallel_kernel
 def _cast_poses(blocked, dist, res, ox, oy, poses, angles, max_range, circles, out):
-    for j in range(poses.shape[0]):
-        _cast_scan(
+    for j in prange(poses.shape[0]):
+        _cast_scan_serial(
             blocked, dist, res, ox, oy, poses[j, 0], poses[j, 1], poses[j, 2],
             angles, max_range, circles, out[j],
         )

@@ -28,6 +28,7 @@ import numpy as np
 from numba import get_num_threads, njit, prange
 
 from cleanbot.core.errors import ConfigError
+from cleanbot.core.jit import parallel_kernel
 from cleanbot.core.geometry import wrap_angle
 from cleanbot.core.linalg import solve_sym3
 from cleanbot.core.types import LaserScan
@@ -86,7 +87,7 @@ def _splat(grid, ox, oy, res, px, py, sigma, radius):
 _SEGMENT_TABLE = 4096  # entries of the Gaussian lookup of the segment splat
 
 
-@njit(cache=True, parallel=True)
+@parallel_kernel
 def _splat_segments(grid, ox, oy, res, px, py, link, sigma, radius, parts):
     """As :func:`_splat`, from the segment ``p_i p_{i+1}`` wherever ``link[i]``.
 
