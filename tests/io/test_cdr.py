@@ -120,6 +120,25 @@ def test_twist_bytes_match_serialize_cdr(seed):
     assert cdr.twist_stamped_cdr(Twist(0.1, 0.2), 3) == expected
 
 
+@pytest.mark.parametrize("seed", SEEDS)
+def test_laser_scan_bytes_match_serialize_cdr(seed):
+    from cleanbot.core.types import LaserScan
+
+    rng = random.Random(seed)
+    nrng = np.random.default_rng(seed)
+    for _ in range(6):
+        n = rng.randint(1, 400)
+        ranges = nrng.uniform(0.0, 4.0, n)
+        ranges[nrng.random(n) < 0.1] = np.inf
+        ranges[nrng.random(n) < 0.1] = np.nan
+        scan = LaserScan(ranges, rng.uniform(-3.2, 0.0), rng.uniform(1e-3, 0.05), 0.12, 3.5,
+                         stamp=rng.uniform(0.0, 1e4), frame_id=_frame(rng))
+        ns, period = _stamp_ns(rng), rng.choice([0.0, 0.2])
+        expected = _generic(rm.laser_scan_msg(scan, ns, scan_time=period),
+                            "sensor_msgs/msg/LaserScan")
+        assert cdr.laser_scan_cdr(scan, ns, scan_time=period) == expected
+
+
 def test_special_values_keep_their_bits():
     tw = Twist(-0.0, math.inf)
     assert cdr.twist_cdr(tw) == _generic(rm.twist_msg(tw), "geometry_msgs/msg/Twist")
@@ -142,6 +161,13 @@ def test_encoders_refuse_what_the_messages_refuse():
         cdr.tf_message_cdr([("", "odom", Pose2D(), 0.0)], 0)
     with pytest.raises(ConfigError):
         cdr.tf_message_cdr([("map", "odom", Pose2D(), 0.0)], -1)
+    from cleanbot.core.types import LaserScan
+
+    scan = LaserScan(np.ones(3), 0.0, 0.1, 0.1, 3.5)
+    with pytest.raises(ConfigError):
+        cdr.laser_scan_cdr(scan, -1)
+    with pytest.raises(ConfigError):
+        cdr.laser_scan_cdr(scan, 0, scan_time=-0.2)
 
 
 # ------------------------------------------------------------------ bag round trip

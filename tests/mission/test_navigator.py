@@ -4,6 +4,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from cleanbot.core.errors import GoalOccupied, GoalOutsideMap
 from cleanbot.core.geometry import Pose2D
@@ -224,3 +226,26 @@ def test_a_drop_off_mark_ends_at_the_walls_round_the_stairs():
     # and it still covers the floor of the stairs ahead of the sensor
     stairs = Polygon(world.cliffs[0].polygon)
     assert band.intersection(stairs).area > 0.2
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.sampled_from([None, 1, 10, 40]))
+def test_the_route_ahead_is_the_stretch_past_the_nearest_vertex(seed, search):
+    from cleanbot.mission.navigator import _ahead_of
+
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 60))
+    xy = np.cumsum(rng.normal(0.0, 0.08, (n, 2)), axis=0)
+    xy[rng.random(n) < 0.1] = xy[0]  # repeated vertices, zero-length steps
+    x, y = rng.normal(0.0, 0.5, 2)
+    look = float(rng.uniform(0.0, 2.0))
+    # the rule written out with numpy
+    d = np.hypot(xy[:search, 0] - x, xy[:search, 1] - y)
+    i = int(np.argmin(d))
+    along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy[i:], axis=0).T))])
+    want = xy[i:][(along <= look) & (along > 0.25)]
+    cut = np.flatnonzero(along > look)
+    if cut.size:  # nothing beyond the first vertex past the look-ahead
+        want = xy[i:][: cut[0]][(along[: cut[0]] > 0.25)]
+    got = _ahead_of(xy, x, y, -1 if search is None else search, look, 0.25)
+    np.testing.assert_array_equal(got, want)

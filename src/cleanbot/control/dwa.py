@@ -40,6 +40,7 @@ Two options serve tight path following (coverage lanes, wall-following):
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -475,8 +476,19 @@ class DWAController:
         self.params = params or DWAParams()
         self._head = 0.0  # direction of the path where the tracker last projected
         self._corner: tuple[float, float] | None = None  # (distance, heading after it)
+        self._window: tuple[tuple[float, float], DWAParams, tuple[np.ndarray, np.ndarray]] | None = None
 
     def window(self, current: Twist) -> tuple[np.ndarray, np.ndarray]:
+        """The sampled ``(v, w)`` pairs reachable from ``current`` in one control period
+        (the last window is kept: a robot at cruise speed asks for the same one again).
+        The arrays are shared: do not write to them."""
+        key = (float(current.v), float(current.w))
+        last = self._window
+        if last is None or last[0] != key or last[1] is not self.params:
+            last = self._window = (key, self.params, self._sample_window(current))
+        return last[2]
+
+    def _sample_window(self, current: Twist) -> tuple[np.ndarray, np.ndarray]:
         p = self.params
         dv = p.acc_v * p.control_dt
         dw = p.acc_w * p.control_dt
@@ -893,8 +905,15 @@ def last_within(xy, k, length):
     return last
 
 
-def _arc_points(pose: Pose2D, v: float, w: float, sim_time: float, sim_dt: float) -> np.ndarray:
+@functools.lru_cache(maxsize=8)
+def _arc_times(sim_time: float, sim_dt: float) -> np.ndarray:
     t = np.arange(1, int(math.ceil(sim_time / sim_dt - 1e-9)) + 1) * sim_dt
+    t.setflags(write=False)
+    return t
+
+
+def _arc_points(pose: Pose2D, v: float, w: float, sim_time: float, sim_dt: float) -> np.ndarray:
+    t = _arc_times(float(sim_time), float(sim_dt))
     if abs(w) < 1e-9:
         return np.column_stack(
             [pose.x + v * t * math.cos(pose.theta), pose.y + v * t * math.sin(pose.theta)]

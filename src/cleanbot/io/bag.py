@@ -219,7 +219,7 @@ class BagRecorder:
     def write_scan(self, scan: LaserScan, stamp: float | None = None) -> None:
         """``/scan`` (``stamp`` defaults to the scan's own)."""
         ns = self.stamp_ns(scan.stamp if stamp is None else stamp)
-        self._write("/scan", rm.laser_scan_msg(scan, ns, scan_time=self.scan_time), ns)
+        self._write_cdr("/scan", cdr.laser_scan_cdr(scan, ns, scan_time=self.scan_time), ns)
 
     def write_odom(
         self,

@@ -1,6 +1,7 @@
 """Direct CDR encoding of the bag's high-rate messages.
 
-:mod:`cleanbot.io.bag` writes ``/odom``, ``/tf`` and ``/cmd_vel`` at the control rate;
+:mod:`cleanbot.io.bag` writes ``/odom``, ``/tf`` and ``/cmd_vel`` at the control rate and
+``/scan`` at the lidar's;
 building a ``rosbags`` message object for each and running the type store's generic
 ``serialize_cdr`` dominates the cost of recording. The encoders here go straight from the
 core objects to the serialized bytes with one precompiled :class:`struct.Struct` per
@@ -14,6 +15,7 @@ function                       bytes of ``typestore().serialize_cdr`` of
                                :func:`~cleanbot.io.ros_messages.transform_msg`
 :func:`twist_cdr`              :func:`~cleanbot.io.ros_messages.twist_msg`
 :func:`twist_stamped_cdr`      :func:`~cleanbot.io.ros_messages.twist_stamped_msg`
+:func:`laser_scan_cdr`         :func:`~cleanbot.io.ros_messages.laser_scan_msg`
 =============================  =============================================
 
 Each returns exactly the bytes of the generic path on a little-endian host (the
@@ -38,16 +40,18 @@ from collections.abc import Sequence
 from functools import lru_cache
 
 from cleanbot.core.geometry import Pose2D
-from cleanbot.core.types import Odometry, Twist
+from cleanbot.core.types import LaserScan, Odometry, Twist
 from cleanbot.io.ros_messages import (
     _covariance,
     check_transform_frames,
     quaternion_from_yaw,
+    scan_ranges32,
     stamp_parts,
 )
 
 __all__ = [
     "CDR_LE_HEADER",
+    "laser_scan_cdr",
     "odometry_cdr",
     "tf_message_cdr",
     "twist_cdr",
@@ -69,15 +73,16 @@ def _pad(pos: int, align: int) -> int:
 
 
 @lru_cache(maxsize=256)
-def _strings_block(pos: int, strings: tuple[str, ...]) -> tuple[bytes, int]:
+def _strings_block(pos: int, strings: tuple[str, ...], align: int = 8) -> tuple[bytes, int]:
     """``strings`` encoded from offset ``pos`` (each aligned to 4), padded to a multiple
-    of 8 for the float64 that follow; returns the block and the offset after it."""
+    of ``align`` for the numbers that follow (8: float64); returns the block and the
+    offset after it."""
     out = bytearray()
     for s in strings:
         out += bytes(_pad(pos + len(out), 4))
         data = s.encode() + b"\x00"
         out += struct.pack("<I", len(data)) + data
-    out += bytes(_pad(pos + len(out), 8))
+    out += bytes(_pad(pos + len(out), align))
     return bytes(out), pos + len(out)
 
 
@@ -202,3 +207,33 @@ def twist_stamped_cdr(twist: Twist, stamp_ns: int, *, frame_id: str = "base_link
     return layout.pack(
         CDR_LE_HEADER, sec, nanosec, block, float(twist.v), 0.0, 0.0, 0.0, 0.0, float(twist.w)
     )
+
+
+@lru_cache(maxsize=64)
+def _laser_scan_layout(frame_id: str) -> tuple[struct.Struct, bytes]:
+    # header.stamp at 0, frame_id from 8; seven float32 (angle_min, angle_max,
+    # angle_increment, time_increment, scan_time, range_min, range_max) aligned 4, then
+    # the ranges' uint32 count; the float32 ranges and an empty intensities sequence follow
+    block, _ = _strings_block(8, (frame_id,), 4)
+    return struct.Struct(f"<4siI{len(block)}s7fI"), block
+
+
+_NO_INTENSITIES = struct.pack("<I", 0)
+
+
+def laser_scan_cdr(scan: LaserScan, stamp_ns: int, *, scan_time: float = 0.0) -> bytes:
+    """CDR of ``sensor_msgs/LaserScan``: the bytes of ``serialize_cdr`` of
+    :func:`~cleanbot.io.ros_messages.laser_scan_msg` with the same arguments (ranges
+    below ``range_min``, ``nan`` in the core scan, written as ``-inf``)."""
+    out = scan_ranges32(scan, scan_time)
+    n = out.size
+    sec, nanosec = stamp_parts(stamp_ns)
+    head, block = _laser_scan_layout(str(scan.frame_id))
+    return b"".join((
+        head.pack(CDR_LE_HEADER, sec, nanosec, block, float(scan.angle_min),
+                  float(scan.angle_min + (n - 1) * scan.angle_increment),
+                  float(scan.angle_increment), 0.0, float(scan_time), float(scan.range_min),
+                  float(scan.range_max), n),
+        out.tobytes(),
+        _NO_INTENSITIES,
+    ))

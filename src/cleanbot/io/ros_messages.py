@@ -165,19 +165,26 @@ def tf_message(transforms: Iterable[Any]):
     return _types()["tf2_msgs/msg/TFMessage"](transforms=list(transforms))
 
 
-def laser_scan_msg(scan: LaserScan, stamp_ns: int, *, scan_time: float = 0.0):
-    """``sensor_msgs/LaserScan`` of a core scan (see the module notes on REP 117).
-
-    ``angle_max`` is the angle of the last beam, ``angle_min + (n - 1) angle_increment``.
-    """
+def scan_ranges32(scan: LaserScan, scan_time: float = 0.0) -> np.ndarray:
+    """The ranges of ``/scan`` (little-endian float32, ``nan`` written as ``-inf``), after
+    checking the scan and ``scan_time``."""
     ranges = np.asarray(scan.ranges, dtype=np.float64)
     if ranges.ndim != 1 or ranges.size == 0:
         raise ConfigError(f"a laser scan needs a non-empty 1-D range array, got {ranges.shape}")
     if not (math.isfinite(scan_time) and scan_time >= 0.0):
         raise ConfigError(f"scan_time must be a finite time >= 0 s, got {scan_time}")
-    out = ranges.astype(np.float32)
+    out = ranges.astype("<f4")
     out[np.isnan(ranges)] = -np.inf
-    n = ranges.size
+    return out
+
+
+def laser_scan_msg(scan: LaserScan, stamp_ns: int, *, scan_time: float = 0.0):
+    """``sensor_msgs/LaserScan`` of a core scan (see the module notes on REP 117).
+
+    ``angle_max`` is the angle of the last beam, ``angle_min + (n - 1) angle_increment``.
+    """
+    out = scan_ranges32(scan, scan_time)
+    n = out.size
     return _types()["sensor_msgs/msg/LaserScan"](
         header=header_msg(stamp_ns, scan.frame_id),
         angle_min=float(scan.angle_min),

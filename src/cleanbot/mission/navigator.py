@@ -490,13 +490,9 @@ class Navigator:
     def _path_blocked(self, path: Path, pose: Pose2D, search: int | None = None) -> bool:
         """Whether the plan ahead of the robot (from its closest vertex, looked for among
         the first ``search`` vertices) crosses an inscribed or lethal local-costmap cell."""
-        xy = path.xy
-        d = np.hypot(xy[:search, 0] - pose.x, xy[:search, 1] - pose.y)
-        i = int(np.argmin(d))
-        look = self.params.blocked_lookahead
-        seg = xy[i : last_within(xy, i, look) + 1]  # not measuring the whole route ahead
-        along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(seg, axis=0).T))])
-        ahead = seg[(along <= look) & (along > 0.25)]
+        xy = np.ascontiguousarray(path.xy, dtype=np.float64)
+        ahead = _ahead_of(xy, float(pose.x), float(pose.y), -1 if search is None else search,
+                          float(self.params.blocked_lookahead), 0.25)
         if len(ahead) == 0:
             return False
         if self.params.footprint_margin is not None:
@@ -794,6 +790,34 @@ def _advance(route: np.ndarray, k: int, pose: Pose2D, window: float = 0.6) -> in
     path ahead of ``k`` (never going back, never jumping to a neighbouring lane)."""
     return int(_advance_index(np.ascontiguousarray(route, dtype=np.float64), int(k),
                               float(pose.x), float(pose.y), float(window)))
+
+
+@njit(cache=True)
+def _ahead_of(xy, x, y, search, look, skip):
+    """The vertices of the polyline ``xy`` more than ``skip`` and at most ``look`` m of
+    travel beyond its vertex nearest to ``(x, y)`` (the first of the nearest, looked for
+    among the first ``search`` vertices; all when ``search < 0``)."""
+    n = xy.shape[0]
+    m = n if search < 0 else min(search, n)
+    i = 0
+    best = np.inf
+    for j in range(m):
+        d = math.hypot(xy[j, 0] - x, xy[j, 1] - y)
+        if d < best:
+            best = d
+            i = j
+    out = np.empty((max(n - i - 1, 0), 2))
+    k = 0
+    along = 0.0
+    for j in range(i, n - 1):
+        along += math.hypot(xy[j + 1, 0] - xy[j, 0], xy[j + 1, 1] - xy[j, 1])
+        if along > look:
+            break
+        if along > skip:
+            out[k, 0] = xy[j + 1, 0]
+            out[k, 1] = xy[j + 1, 1]
+            k += 1
+    return out[:k]
 
 
 @njit(cache=True)
