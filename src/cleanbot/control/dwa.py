@@ -48,8 +48,8 @@ import numpy as np
 from numba import njit, prange
 
 from cleanbot.core.errors import ConfigError
-from cleanbot.core.jit import parallel_kernel
 from cleanbot.core.geometry import Pose2D
+from cleanbot.core.jit import parallel_kernel
 from cleanbot.core.types import Twist
 from cleanbot.maps.distance import nearest_square
 from cleanbot.robot.kinematics import limit_wheel_speeds_nb
@@ -476,7 +476,9 @@ class DWAController:
         self.params = params or DWAParams()
         self._head = 0.0  # direction of the path where the tracker last projected
         self._corner: tuple[float, float] | None = None  # (distance, heading after it)
-        self._window: tuple[tuple[float, float], DWAParams, tuple[np.ndarray, np.ndarray]] | None = None
+        # the last window: (current v, w), the parameters, the (v, w) samples
+        self._window: tuple[tuple[float, float], DWAParams, tuple[np.ndarray, np.ndarray]] \
+            | None = None
 
     def window(self, current: Twist) -> tuple[np.ndarray, np.ndarray]:
         """The sampled ``(v, w)`` pairs reachable from ``current`` in one control period

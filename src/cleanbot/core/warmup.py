@@ -128,7 +128,7 @@ def resolve(name: str):
         mod = importlib.import_module(module)
         obj = getattr(mod, attr, None)
         if obj is None and attr.endswith(SERIAL_SUFFIX):  # a parallel kernel's twin
-            obj = getattr(getattr(mod, attr[: -len(SERIAL_SUFFIX)]), "serial")
+            obj = getattr(mod, attr[: -len(SERIAL_SUFFIX)]).serial
         elif obj is None:
             raise AttributeError(f"module {module} has no {attr}")
     except (ImportError, AttributeError, ValueError) as exc:

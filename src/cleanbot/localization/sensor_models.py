@@ -38,8 +38,8 @@ import numpy as np
 from numba import njit, prange
 
 from cleanbot.core.errors import ConfigError
-from cleanbot.core.jit import parallel_kernel
 from cleanbot.core.geometry import Pose2D, compose_arrays, wrap_angle
+from cleanbot.core.jit import parallel_kernel
 from cleanbot.core.linalg import solve_sym3
 from cleanbot.core.types import LaserScan
 from cleanbot.maps.distance import distance_to_mask

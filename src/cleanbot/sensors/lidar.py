@@ -21,8 +21,8 @@ import numpy as np
 from numba import njit, prange
 
 from cleanbot.core.errors import ConfigError
-from cleanbot.core.jit import parallel_kernel
 from cleanbot.core.geometry import Pose2D
+from cleanbot.core.jit import parallel_kernel
 from cleanbot.core.types import LaserScan
 from cleanbot.robot.model import LidarSpec
 

@@ -28,8 +28,8 @@ import numpy as np
 from numba import get_num_threads, njit, prange
 
 from cleanbot.core.errors import ConfigError
-from cleanbot.core.jit import parallel_kernel
 from cleanbot.core.geometry import wrap_angle
+from cleanbot.core.jit import parallel_kernel
 from cleanbot.core.linalg import solve_sym3
 from cleanbot.core.types import LaserScan
 
