@@ -174,6 +174,62 @@ def test_importing_description_is_cheap() -> None:
     assert out.stdout.strip() == "[]"
 
 
+# ----- the cache of models read -----------------------------------------------------------
+
+
+def test_a_model_read_is_loaded_from_the_cache_next_time(tmp_path, monkeypatch, model) -> None:
+    import cleanbot.robot.description as desc
+
+    monkeypatch.setenv("CLEANBOT_CACHE_DIR", str(tmp_path / "cache"))
+    xml = robot_description_xml()
+    assert robot_model_from_xml(xml, source="a") == model
+    files = list((tmp_path / "cache").iterdir())
+    assert len(files) == 1
+
+    def no_parse(*args):
+        raise AssertionError("parsed again")
+
+    monkeypatch.setattr(desc, "_Reader", no_parse)
+    assert robot_model_from_xml(xml, source="a") == model
+    with pytest.raises(AssertionError):  # another description (or name) is read
+        robot_model_from_xml(xml.replace('name="', 'name="x', 1), source="a")
+    with pytest.raises(AssertionError):
+        robot_model_from_xml(xml, source="b")
+
+
+def test_a_cache_file_that_does_not_load_is_read_again(tmp_path, monkeypatch, model) -> None:
+    import collections
+    import pickle
+
+    from cleanbot.robot.description import _cache_file
+
+    monkeypatch.setenv("CLEANBOT_CACHE_DIR", str(tmp_path))
+    xml = robot_description_xml()
+    path = _cache_file(xml, "a")
+    import dataclasses
+
+    foreign = dataclasses.replace(model, name=collections.OrderedDict(a=1))  # a foreign class
+    for junk in (b"", b"not a pickle", pickle.dumps(collections.OrderedDict(a=1)),
+                 pickle.dumps(model)[:-7], pickle.dumps(3.5), pickle.dumps(foreign)):
+        path.write_bytes(junk)
+        assert robot_model_from_xml(xml, source="a") == model
+        assert path.read_bytes() == pickle.dumps(model, protocol=pickle.HIGHEST_PROTOCOL)
+
+
+def test_no_cache_where_none_can_be_written(tmp_path, monkeypatch, model) -> None:
+    (tmp_path / "file").write_text("")
+    monkeypatch.setenv("CLEANBOT_CACHE_DIR", str(tmp_path / "file" / "cache"))
+    assert robot_model_from_xml(robot_description_xml(), source="a") == model
+
+
+def test_a_broken_description_is_not_cached(tmp_path, monkeypatch) -> None:
+    monkeypatch.setenv("CLEANBOT_CACHE_DIR", str(tmp_path / "cache"))
+    for _ in range(2):
+        with pytest.raises(RobotDescriptionError):
+            robot_model_from_xml("<robot name='r'/>")
+    assert not (tmp_path / "cache").exists()
+
+
 # ----- broken descriptions ---------------------------------------------------------------
 
 

@@ -13,15 +13,22 @@ centre, wheels and casters must touch the floor, and the speed limits must be re
 Any problem raises :class:`~cleanbot.core.errors.RobotDescriptionError` with one message.
 
 ``xacro`` and ``yourdfpy`` are imported inside the functions, so importing this module
-is cheap.
+is cheap. Reading a description takes half a second, most of it importing ``yourdfpy``
+(and ``trimesh`` with it), so every model read is kept in a small cache file (in
+``$CLEANBOT_CACHE_DIR``, else ``$XDG_CACHE_HOME/cleanbot`` or ``~/.cache/cleanbot``),
+named by a hash of the expanded XML and of the code that reads it; a later process that
+expands the same XML loads the model from there. Only the model's own classes are
+unpickled from it, and a file that does not load is ignored.
 """
 
 from __future__ import annotations
 
 import functools
+import hashlib
 import io
 import math
 import os
+import pickle
 from collections.abc import Mapping
 from importlib import resources
 from pathlib import Path
@@ -50,6 +57,7 @@ __all__ = [
     "robot_description_xml",
     "robot_model_from_xml",
     "load_robot_model",
+    "cache_dir",
 ]
 
 #: File name of the packaged description, inside ``cleanbot/data/robot``.
@@ -144,6 +152,10 @@ def robot_model_from_xml(xml: str, *, source: str = "robot description") -> Robo
 
     ``source`` names the description in error messages.
     """
+    cache = _cache_file(xml, source)
+    model = _load_cached(cache)
+    if model is not None:
+        return model
     from lxml import etree
 
     try:
@@ -153,7 +165,74 @@ def robot_model_from_xml(xml: str, *, source: str = "robot description") -> Robo
         raise RobotDescriptionError(f"{source}: not well-formed XML: {msg}") from exc
     if root.tag != "robot":
         raise RobotDescriptionError(f"{source}: root element is <{root.tag}>, expected <robot>")
-    return _Reader(root, source, xml).model()
+    model = _Reader(root, source, xml).model()
+    _store_cached(cache, model)
+    return model
+
+
+# --------------------------------------------------------------------------------------
+# the cache of models read
+# --------------------------------------------------------------------------------------
+
+#: What a cache file may hold: the model's classes, nothing else.
+_CACHED_CLASSES = frozenset(
+    [("cleanbot.robot.model", name) for name in
+     ("RobotModel", "LidarSpec", "ImuSpec", "EncoderSpec", "CliffSensorSpec", "BumperSpec")]
+    + [("cleanbot.core.geometry", "Pose2D")]
+)
+
+
+def cache_dir() -> Path:
+    """Where read models are kept (see the module notes)."""
+    root = os.environ.get("CLEANBOT_CACHE_DIR")
+    if root:
+        return Path(root)
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "cleanbot"
+
+
+@functools.lru_cache(maxsize=1)
+def _reader_digest() -> bytes:
+    """Hash of the code that turns XML into a model (this module and the model's)."""
+    from cleanbot.core import geometry
+    from cleanbot.robot import model
+
+    h = hashlib.sha256()
+    for module in (__file__, model.__file__, geometry.__file__):
+        h.update(Path(module).read_bytes())
+    return h.digest()
+
+
+def _cache_file(xml: str, source: str) -> Path:
+    h = hashlib.sha256(_reader_digest())
+    h.update(source.encode("utf-8") + b"\0" + xml.encode("utf-8"))
+    return cache_dir() / f"robot-{h.hexdigest()[:40]}.pickle"
+
+
+class _ModelUnpickler(pickle.Unpickler):
+    def find_class(self, module: str, name: str) -> Any:
+        if (module, name) not in _CACHED_CLASSES:
+            raise pickle.UnpicklingError(f"{module}.{name} is not part of a robot model")
+        return super().find_class(module, name)
+
+
+def _load_cached(path: Path) -> RobotModel | None:
+    try:
+        with open(path, "rb") as f:
+            model = _ModelUnpickler(f).load()
+    except Exception:  # absent, unreadable, truncated, foreign: read the XML instead
+        return None
+    return model if isinstance(model, RobotModel) else None
+
+
+def _store_cached(path: Path, model: RobotModel) -> None:
+    from cleanbot.io.atomic import atomic_write_bytes
+
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_bytes(path, pickle.dumps(model, protocol=pickle.HIGHEST_PROTOCOL))
+    except OSError:  # a read-only home: no cache, the next process reads the XML again
+        pass
 
 
 class _Reader:
