@@ -203,7 +203,7 @@ def _disc_hits_lethal(costs, res, ox, oy, x, y, radius):
 @njit(cache=True)
 def _nearest_lethal(costs, res, ox, oy, x, y, max_d):
     """:func:`~cleanbot.maps.distance.nearest_square` of the lethal cells (254)."""
-    return nearest_square(costs, 254, res, ox, oy, x, y, max_d)
+    return nearest_square(costs, np.int64(254), res, ox, oy, x, y, max_d)  # not a literal
 
 
 @njit(cache=True)

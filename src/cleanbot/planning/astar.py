@@ -238,7 +238,8 @@ def _relax(j, nr, nc, wj, step, gi, wi, stamp, g, parent, pos, idx, open_s, clos
             return n
         g[j] = ng
         parent[j] = idx
-        _sift_up(hk, hi, pos, pos[j], _key(ng, nr, nc, goal_r, goal_c, h_offset, h_scale), j)
+        _sift_up(hk, hi, pos, np.int64(pos[j]), _key(ng, nr, nc, goal_r, goal_c, h_offset, h_scale),
+                 j)
         return n
     stamp[j] = open_s
     g[j] = ng
@@ -276,9 +277,9 @@ def _search(
     g[start] = 0.0
     parent[start] = start
     sr = start // w
-    _sift_up(hk, hi, pos, 0, _key(0.0, sr, start - sr * w, goal_r, goal_c, h_offset, h_scale),
-             start)
-    n = 1
+    _sift_up(hk, hi, pos, np.int64(0),  # one signature: no literal, no int32
+             _key(0.0, sr, start - sr * w, goal_r, goal_c, h_offset, h_scale), start)
+    n = np.int64(1)
     expanded = 0
     d2 = 1.4142135623730951
     inf = np.inf

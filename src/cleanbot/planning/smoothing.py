@@ -110,13 +110,16 @@ def _shortcut(cost, blocked, mx, my, increase):
     a = 0
     while a < n - 1:
         best = a + 1
-        stretch = _trace_max(cost, blocked, mx[a], my[a], mx[a + 1], my[a + 1], 255, False)
+        # run-time arguments (np.int64, np.bool_): literal ones would compile _trace_max again
+        stretch = _trace_max(cost, blocked, mx[a], my[a], mx[a + 1], my[a + 1], np.int64(255),
+                             np.bool_(False))
         j = a + 2
         while j < n:
-            seg = _trace_max(cost, blocked, mx[j - 1], my[j - 1], mx[j], my[j], 255, False)
+            seg = _trace_max(cost, blocked, mx[j - 1], my[j - 1], mx[j], my[j], np.int64(255),
+                             np.bool_(False))
             stretch = max(stretch, seg)
             limit = min(stretch + increase, 255)
-            if _trace_max(cost, blocked, mx[a], my[a], mx[j], my[j], limit, True) > limit:
+            if _trace_max(cost, blocked, mx[a], my[a], mx[j], my[j], limit, np.bool_(True)) > limit:
                 break
             best = j
             j += 1

@@ -142,7 +142,10 @@ def _physics(
         cl = tgt_l
         cr = tgt_r
         v_cmd = 0.5 * (cl + cr)
-        if v_cmd > 0.0 and any_point_over_drop(drop, res, ox, oy, x, y, th, cliff_pts, False):
+        # flags passed as np.bool_(...) are run-time booleans: a literal True or False would
+        # compile the callee once more for each (numba types constants as literals)
+        if v_cmd > 0.0 and any_point_over_drop(drop, res, ox, oy, x, y, th, cliff_pts,
+                                               np.bool_(False)):
             # the base's cliff reflex (like a Create's safe mode): no forward motion
             # while a front cliff sensor sees a drop; turning and reversing stay allowed
             cl -= v_cmd
@@ -151,7 +154,7 @@ def _physics(
         nx, ny, nth = integrate_pose_nb(x, y, th, vl, vr, dt, sep)
         hit, front = _body_contact(
             nx, ny, nth, body_r, blocked, dist, res, ox, oy, arc_c, arc_h, a_pos, a_radius,
-            True,
+            np.bool_(True),
         )
         if hit:
             lo = 0.0
@@ -161,7 +164,7 @@ def _physics(
                 mx, my, mth = integrate_pose_nb(x, y, th, vl, vr, dt * mid, sep)
                 c, _f = _body_contact(
                     mx, my, mth, body_r, blocked, dist, res, ox, oy, arc_c, arc_h,
-                    a_pos, a_radius, False,
+                    a_pos, a_radius, np.bool_(False),
                 )
                 if c:
                     hi = mid
@@ -189,7 +192,7 @@ def _physics(
         out[i, _HIT] = 1.0 if hit else 0.0
         out[i, _FRONT] = 1.0 if front else 0.0
         done = i + 1
-        if any_point_over_drop(drop, res, ox, oy, x, y, th, support):
+        if any_point_over_drop(drop, res, ox, oy, x, y, th, support, np.bool_(True)):
             fallen = True
             break
     state[0] = x
@@ -345,7 +348,7 @@ class Simulator:
             )
         if any_point_over_drop(
             self._drop, r.resolution, r.origin_x, r.origin_y, pose.x, pose.y, pose.theta,
-            self._support,
+            self._support, True,
         ):
             raise ConfigError(f"{what} ({pose.x:.3f}, {pose.y:.3f}) is over a drop-off")
 
