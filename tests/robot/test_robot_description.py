@@ -216,6 +216,47 @@ def test_a_cache_file_that_does_not_load_is_read_again(tmp_path, monkeypatch, mo
         assert path.read_bytes() == pickle.dumps(model, protocol=pickle.HIGHEST_PROTOCOL)
 
 
+def test_only_private_cache_files_are_read(tmp_path, monkeypatch, model) -> None:
+    import os
+
+    import cleanbot.robot.description as desc
+
+    monkeypatch.setenv("CLEANBOT_CACHE_DIR", str(tmp_path / "cache"))
+    xml = robot_description_xml()
+    robot_model_from_xml(xml, source="a")
+    path = desc._cache_file(xml, "a")
+    assert path.stat().st_mode & 0o777 == 0o600
+    assert (tmp_path / "cache").stat().st_mode & 0o077 == 0
+    parsed = []
+    real = desc._Reader
+
+    def counting(*args):
+        parsed.append(1)
+        return real(*args)
+
+    monkeypatch.setattr(desc, "_Reader", counting)
+    robot_model_from_xml(xml, source="a")
+    assert parsed == []
+    for target, mode in ((path, 0o620), (tmp_path / "cache", 0o777)):
+        os.chmod(target, mode)  # someone else could have written it
+        robot_model_from_xml(xml, source="a")
+        assert parsed, target
+        parsed.clear()
+        os.chmod(target, 0o600 if target == path else 0o700)
+
+
+def test_no_cache_without_an_absolute_place(monkeypatch) -> None:
+    from cleanbot.robot.description import cache_dir
+
+    monkeypatch.delenv("CLEANBOT_CACHE_DIR", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", "relative/dir")
+    assert cache_dir() is None
+    monkeypatch.setenv("XDG_CACHE_HOME", "/somewhere")
+    assert str(cache_dir()) == "/somewhere/cleanbot"
+    monkeypatch.setenv("CLEANBOT_CACHE_DIR", "/else")
+    assert str(cache_dir()) == "/else"
+
+
 def test_no_cache_where_none_can_be_written(tmp_path, monkeypatch, model) -> None:
     (tmp_path / "file").write_text("")
     monkeypatch.setenv("CLEANBOT_CACHE_DIR", str(tmp_path / "file" / "cache"))

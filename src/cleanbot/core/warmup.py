@@ -14,11 +14,11 @@ a warm cache the second process finds its first kernel cached and stops.
 numba writes a kernel's cache as two files (an index, then the code) with no lock, so the
 second process never stops in the middle of a kernel: told to stop (the mission is over,
 Ctrl-C), it finishes the kernel at hand first, and it stops by itself when its parent is
-gone. Kernels with more than one signature are left to the mission (two processes saving
-different signatures of one kernel at the same moment could pair an index entry with the
-other's code); they are the simulator's contact and cliff tests, which the mission calls
-first anyway. (A listed kernel the mission calls with another signature too keeps that
-small chance.)
+gone. Kernels listed with more than one signature are left to the mission (two processes
+saving different signatures of one kernel at the same moment could pair an index entry
+with the other's code); the recorded list has none, for compiled callers pass run-time
+flags, not literals (a literal ``True`` is a signature of its own). (A listed kernel the
+mission calls with another signature too keeps that small chance.)
 
 The kernels and their signatures come from ``data/kernels.json``, recorded from a
 ``cleanbot demo`` with an empty cache by ``tools/record_kernels.py``. An entry that no
