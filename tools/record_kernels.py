@@ -4,9 +4,11 @@
     python tools/record_kernels.py [--out FILE] [-- demo --out /tmp/x]
 
 runs the command (default: ``cleanbot demo`` on the home world) in a child process with an
-empty kernel cache, so that every kernel it calls is compiled and seen. Only the kernels
-called from Python are listed (those they call are compiled with them), and only the
-signatures that read back as the same numba types. A command that fails or compiles
+empty kernel cache, so that every kernel it calls is compiled and seen, with when it was
+first called (``first_use``: seconds of the command's own running, compilation left out)
+and how long it took to compile (``cost``), from which the warm-up plans its order. Only
+the kernels called from Python are listed (those they call are compiled with them), and
+only the signatures that read back as the same numba types. A command that fails or compiles
 nothing leaves the list as it was; the new list replaces the old one whole.
 """
 
@@ -24,19 +26,35 @@ DEFAULT_OUT = ROOT / "src" / "cleanbot" / "data" / "kernels.json"
 
 
 def _child(out: str, command: list[str]) -> int:
+    import time
+
     from numba.core import event
 
     order, depth = [], [0]
+    t0 = time.perf_counter()
+    clock = {"compiling": 0.0, "since": 0.0, "top": None}
+    first_use: dict[int, float] = {}
+    cost: dict[int, float] = {}
 
     class Recorder(event.Listener):
         def on_start(self, ev):
             disp = ev.data["dispatcher"]
-            if depth[0] == 0 and all(d is not disp for d in order):
-                order.append(disp)
+            if depth[0] == 0:
+                now = time.perf_counter()
+                clock["since"], clock["top"] = now, disp
+                if all(d is not disp for d in order):
+                    order.append(disp)
+                    # the command's own running time so far, compilation left out
+                    first_use[id(disp)] = now - t0 - clock["compiling"]
             depth[0] += 1
 
         def on_end(self, ev):
             depth[0] -= 1
+            if depth[0] == 0:
+                spent = time.perf_counter() - clock["since"]
+                clock["compiling"] += spent
+                key = id(clock["top"])
+                cost[key] = cost.get(key, 0.0) + spent
 
     event.register("numba:compile", Recorder())
     from cleanbot.cli.main import run
@@ -58,7 +76,9 @@ def _child(out: str, command: list[str]) -> int:
             except ValueError:
                 pass
         if sigs:
-            kernels.append({"name": f"{f.__module__}.{f.__qualname__}", "signatures": sigs})
+            kernels.append({"name": f"{f.__module__}.{f.__qualname__}", "signatures": sigs,
+                            "first_use": round(first_use[id(disp)], 3),
+                            "cost": round(cost.get(id(disp), 0.0), 3)})
     if rc != 0 or not kernels:  # a failed command, or one that compiled nothing: keep the list
         print(f"cleanbot {' '.join(command)}: exit {rc}, {len(kernels)} kernels compiled; "
               f"{out} left as it was", file=sys.stderr)

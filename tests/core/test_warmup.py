@@ -9,6 +9,8 @@ import subprocess
 import sys
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from numba.core import types
 
 from cleanbot.core import warmup
@@ -46,6 +48,44 @@ def test_only_numba_type_names_are_read():
     ns = warmup._namespace()
     assert "float64" in ns and "Array" in ns and "UniTuple" in ns
     assert not {"np", "config", "ctypes", "warnings", "os", "sys"} & set(ns)
+
+
+def _kernels(times):
+    return [Kernel(f"k{i}", ("()",), use, cost) for i, (use, cost) in enumerate(times)]
+
+
+def test_the_second_process_works_ahead_of_the_command():
+    # a and b are needed at once, c much later: the command compiles a while the second
+    # process compiles b, then c; compiling the last first (c) leaves b to the command
+    ks = _kernels([(0.0, 2.0), (0.1, 2.0), (10.0, 2.0)])
+    assert warmup.main_compile_time(ks, [2, 1, 0], start=0.0) == 4.0
+    assert warmup.main_compile_time(ks, [1, 2, 0], start=0.0) == 2.0
+    assert warmup.main_compile_time(ks, [], start=0.0) == 6.0
+    assert warmup.warmup_order(ks, start=0.0) == [1, 2, 0]
+    # with the times unknown (an older list): the last used first
+    old = [Kernel(k.name, k.signatures) for k in ks]
+    assert warmup.warmup_order(old) == [2, 1, 0]
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.floats(0.0, 30.0), st.floats(0.0, 4.0)), min_size=0,
+                max_size=12), st.floats(0.0, 3.0))
+def test_the_planned_order_is_never_worse_than_the_last_used_first(times, start):
+    ks = _kernels(sorted(times))
+    order = warmup.warmup_order(ks, start)
+    assert sorted(order) == list(range(len(ks)))
+    spent = warmup.main_compile_time(ks, order, start)
+    assert spent <= warmup.main_compile_time(ks, list(range(len(ks)))[::-1], start) + 1e-9
+    assert 0.0 <= spent <= sum(c for _, c in times) + 1e-9
+
+
+def test_the_packaged_list_knows_when_each_kernel_is_used():
+    ks = load_manifest()
+    assert all(k.first_use >= 0.0 and k.cost >= 0.0 for k in ks)
+    assert [k.first_use for k in ks] == sorted(k.first_use for k in ks)
+    last_first = list(range(len(ks)))[::-1]
+    assert warmup.main_compile_time(ks, warmup.warmup_order(ks)) <= warmup.main_compile_time(
+        ks, last_first)
 
 
 def test_resolve_finds_both_kernels_of_a_parallel_kernel():

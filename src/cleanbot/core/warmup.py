@@ -4,12 +4,19 @@ The first run after an install compiles every kernel it calls (about 35 s on thi
 project's two-core machine) and caches it on disk. A closed loop runs on one thread
 (:func:`cleanbot.core.jit.serial_kernels`), so the other core is free: a long command
 (``demo``, ``resume``, ``explore``, ``clean``) starts :func:`background_warmup`, a second
-process that compiles the kernels the mission calls, in the reverse order of their first
-use, into the same cache. The mission compiles from the front as it goes, takes from the
-cache what the second process has already written, and the two meet halfway: two first
-``cleanbot demo`` runs on the home world took 82.9 and 78.6 s wall (39.5 and 34.6 s of it
-compiling) without it, and 59.0 and 56.3 s (16.3 and 16.4 s) with it, run in turn. With
-a warm cache the second process finds its first kernel cached and stops.
+process that compiles the kernels the mission calls into the same cache. The mission
+compiles what it needs as it goes and takes from the cache what the second process has
+already written. The list records when the mission first calls each kernel and how long
+it takes to compile (:class:`Kernel`), and :func:`warmup_order` plans the second
+process's order on them: the mission calls some thirty kernels within its first second
+(simulator, SLAM, frontiers, planner, controller) and the next ones only when it starts
+cleaning, so the second process starts some way into the first group, works ahead of
+the mission while it compiles the group's head itself, then goes on with the cleaning's
+kernels (against the latest used first, this halves what the mission compiles itself in
+the model, 19.0 s to 10.9 s). Two first ``cleanbot demo`` runs on the home world took
+82.9 and 78.6 s wall (39.5 and 34.6 s of it compiling) without a second process, and
+59.0 and 56.3 s (16.3 and 16.4 s) with one compiling the latest used first, run in turn.
+With a warm cache the second process finds its first kernel cached and stops.
 
 numba writes a kernel's cache as two files (an index, then the code) with no lock, so the
 second process never stops in the middle of a kernel: told to stop (the mission is over,
@@ -35,6 +42,7 @@ from __future__ import annotations
 import ast
 import importlib
 import json
+import math
 import os
 import signal
 import subprocess
@@ -52,10 +60,14 @@ _stop = {"requested": False}
 
 @dataclass(frozen=True)
 class Kernel:
-    """A compiled function (``module.qualname``) and the signatures it is called with."""
+    """A compiled function (``module.qualname``) and the signatures it is called with;
+    ``first_use``: when the recorded command first called it (s of its own running, not
+    counting compilation), ``cost``: how long it took to compile (s); ``nan`` unknown."""
 
     name: str
     signatures: tuple[str, ...]
+    first_use: float = math.nan
+    cost: float = math.nan
 
 
 def load_manifest(path: str | Path | None = None) -> list[Kernel]:
@@ -65,7 +77,56 @@ def load_manifest(path: str | Path | None = None) -> list[Kernel]:
     else:
         text = Path(path).read_text()
     doc = json.loads(text)
-    return [Kernel(k["name"], tuple(k["signatures"])) for k in doc["kernels"]]
+    return [Kernel(k["name"], tuple(k["signatures"]), float(k.get("first_use", math.nan)),
+                   float(k.get("cost", math.nan))) for k in doc["kernels"]]
+
+
+#: When the second process starts compiling, on the command's clock (s): its own start-up.
+WARMUP_START = 1.5
+
+
+def main_compile_time(kernels: list[Kernel], order: list[int],
+                      start: float = WARMUP_START) -> float:
+    """Seconds the command itself spends compiling when the second process compiles
+    ``kernels[i]`` for ``i`` in ``order`` from ``start`` on (a model: the command reaches
+    kernel ``i`` at its ``first_use`` plus what it compiled before; it takes the kernel
+    from the cache when the second process finished it by then, else compiles it; the
+    second process skips what the command compiled already)."""
+    done: dict[int, float] = {}
+    own: set[int] = set()
+    t_warm, j, spent = start, 0, 0.0
+    for i, k in enumerate(kernels):
+        reach = k.first_use + spent
+        while j < len(order) and t_warm <= reach:
+            m = order[j]
+            j += 1
+            if m not in own and m not in done:
+                t_warm += kernels[m].cost
+                done[m] = t_warm
+        if done.get(i, math.inf) <= reach:
+            continue
+        spent += k.cost
+        own.add(i)
+    return spent
+
+
+def warmup_order(kernels: list[Kernel], start: float = WARMUP_START) -> list[int]:
+    """The order in which the second process compiles ``kernels`` (in the order of first
+    use): the latest used first when their times are unknown; else, of that and of every
+    "from the ``k``-th on, in the order of use" (the command compiles the first ones
+    itself while the second process works ahead of it), the one that leaves the command
+    the least compiling to do (:func:`main_compile_time`)."""
+    n = len(kernels)
+    best = list(range(n))[::-1]
+    if not all(math.isfinite(k.first_use) and math.isfinite(k.cost) for k in kernels):
+        return best
+    cost = main_compile_time(kernels, best, start)
+    for k0 in range(n):
+        order = list(range(k0, n)) + list(range(k0))
+        c = main_compile_time(kernels, order, start)
+        if c < cost - 1e-9:
+            best, cost = order, c
+    return best
 
 
 class _Literal:
@@ -263,7 +324,8 @@ def main(argv: list[str] | None = None) -> int:
             os.nice(10)  # the mission's own compiling and driving come first
         except OSError:
             pass
-        warm(kernels[::-1], stop_when_cached=True, single_only=True)
+        warm([kernels[i] for i in warmup_order(kernels)], stop_when_cached=True,
+             single_only=True)
         return 0
     counts = warm(kernels)
     print(f"{counts['compiled']} kernels compiled, {counts['cached']} loaded from the cache, "
