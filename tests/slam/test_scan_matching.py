@@ -180,3 +180,13 @@ def test_refinement_with_a_dominant_prior_stays_at_its_mean(room_grid):
     x, _, _ = ScanMatcher().refine(room_grid, pts, REF_POSE, prior_mean=mu,
                                    prior_information=np.eye(3) * 1e12)
     assert np.allclose(x, mu, atol=1e-5)
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.lists(st.sampled_from([0.0, 0.5, 1.0, 2.5, -1.0, 7.25]) | st.floats(-10, 10),
+                max_size=70))
+def test_the_search_orders_its_candidates_as_a_stable_sort(values):
+    from cleanbot.slam.scan_matching import _ascending
+
+    v = np.array(values, dtype=np.float64)
+    np.testing.assert_array_equal(_ascending(v), np.argsort(v, kind="stable"))

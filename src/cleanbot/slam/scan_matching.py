@@ -205,6 +205,39 @@ def _discretize(px, py, sx, sy, thetas, ox, oy, res):
 
 
 @njit(cache=True, nogil=True)
+def _precedes(v, a, b):
+    return v[a] < v[b] or (v[a] == v[b] and a < b)
+
+
+@njit(cache=True, nogil=True)
+def _sift_down(v, idx, root, end):
+    while True:
+        child = 2 * root + 1
+        if child >= end:
+            return
+        if child + 1 < end and _precedes(v, idx[child], idx[child + 1]):
+            child += 1
+        if not _precedes(v, idx[root], idx[child]):
+            return
+        idx[root], idx[child] = idx[child], idx[root]
+        root = child
+
+
+@njit(cache=True, nogil=True)
+def _ascending(v):
+    """Indices that sort ``v`` ascending, equal values by index: a heap sort (numba's
+    ``np.argsort`` takes a second to compile, in the first kernel the mission needs)."""
+    n = v.shape[0]
+    idx = np.arange(n)
+    for root in range(n // 2 - 1, -1, -1):
+        _sift_down(v, idx, root, n)
+    for end in range(n - 1, 0, -1):
+        idx[0], idx[end] = idx[end], idx[0]
+        _sift_down(v, idx, 0, end)
+    return idx
+
+
+@njit(cache=True, nogil=True)
 def _score_cells(level, cx, cy, dx, dy):
     h, w = level.shape
     s = 0.0
@@ -240,7 +273,7 @@ def _branch_and_bound(levels, top, cxs, cys, wx, wy, min_total):
                 cxo[k] = dx
                 cyo[k] = dy
                 k += 1
-    order = np.argsort(cs)
+    order = _ascending(cs)
     cap = n_top + 4 * (top + 2) + 8
     ss = np.empty(cap)
     sa = np.empty(cap, np.int32)
