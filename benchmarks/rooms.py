@@ -82,7 +82,7 @@ def segment_plan(path: Path, params):
 def write_labels(path: Path, labels: np.ndarray) -> None:
     from PIL import Image
 
-    from cleanbot.io.atomic import atomic_open
+    from cleanbot.core.atomic import atomic_open
 
     im = Image.fromarray(np.ascontiguousarray(labels.astype(np.uint16)))
     with atomic_open(path, "wb") as fh:

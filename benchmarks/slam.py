@@ -127,7 +127,7 @@ def save_picture(grid, est: np.ndarray, ref: np.ndarray | None, path: Path) -> N
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from cleanbot.io.atomic import atomic_open
+    from cleanbot.core.atomic import atomic_open
 
     img = np.where(grid.data < 0, 0.75, 1.0 - grid.data / 100.0)
     fig, ax = plt.subplots(figsize=(8, 8), dpi=120)

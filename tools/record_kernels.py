@@ -58,8 +58,8 @@ def _child(out: str, command: list[str]) -> int:
 
     event.register("numba:compile", Recorder())
     from cleanbot.cli.main import run
+    from cleanbot.core.atomic import atomic_write_text
     from cleanbot.core.warmup import parse_signature
-    from cleanbot.io.atomic import atomic_write_text
 
     rc = run(command)
     kernels = []

@@ -83,8 +83,9 @@ def test_the_packaged_list_knows_when_each_kernel_is_used():
     ks = load_manifest()
     assert all(k.first_use >= 0.0 and k.cost >= 0.0 for k in ks)
     assert [k.first_use for k in ks] == sorted(k.first_use for k in ks)
+    # the mission calls most kernels at once: working ahead of it beats the latest first
     last_first = list(range(len(ks)))[::-1]
-    assert warmup.main_compile_time(ks, warmup.warmup_order(ks)) <= warmup.main_compile_time(
+    assert warmup.main_compile_time(ks, warmup.warmup_order(ks)) < warmup.main_compile_time(
         ks, last_first)
 
 

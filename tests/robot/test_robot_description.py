@@ -201,11 +201,11 @@ def test_a_cache_file_that_does_not_load_is_read_again(tmp_path, monkeypatch, mo
     import collections
     import pickle
 
-    from cleanbot.robot.description import _cache_file
+    from cleanbot.robot.model_cache import cache_file
 
     monkeypatch.setenv("CLEANBOT_CACHE_DIR", str(tmp_path))
     xml = robot_description_xml()
-    path = _cache_file(xml, "a")
+    path = cache_file(xml, "a")
     import dataclasses
 
     foreign = dataclasses.replace(model, name=collections.OrderedDict(a=1))  # a foreign class
@@ -220,11 +220,12 @@ def test_only_private_cache_files_are_read(tmp_path, monkeypatch, model) -> None
     import os
 
     import cleanbot.robot.description as desc
+    from cleanbot.robot import model_cache
 
     monkeypatch.setenv("CLEANBOT_CACHE_DIR", str(tmp_path / "cache"))
     xml = robot_description_xml()
     robot_model_from_xml(xml, source="a")
-    path = desc._cache_file(xml, "a")
+    path = model_cache.cache_file(xml, "a")
     assert path.stat().st_mode & 0o777 == 0o600
     assert (tmp_path / "cache").stat().st_mode & 0o077 == 0
     parsed = []
@@ -246,7 +247,7 @@ def test_only_private_cache_files_are_read(tmp_path, monkeypatch, model) -> None
 
 
 def test_no_cache_without_an_absolute_place(monkeypatch) -> None:
-    from cleanbot.robot.description import cache_dir
+    from cleanbot.robot.model_cache import cache_dir
 
     monkeypatch.delenv("CLEANBOT_CACHE_DIR", raising=False)
     monkeypatch.setenv("XDG_CACHE_HOME", "relative/dir")

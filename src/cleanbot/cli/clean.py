@@ -66,9 +66,9 @@ def load_rooms(world, grid, map_: Path | None, rooms_file: Path | None):
 def _clean_rooms(world, map_, rooms_file, names, all_rooms, order, seed, out, summary):
     import numpy as np
 
+    from cleanbot.core.atomic import atomic_write_text
     from cleanbot.core.errors import ConfigError
     from cleanbot.coverage.tracker import CoverageTracker
-    from cleanbot.io.atomic import atomic_write_text
     from cleanbot.io.ros_map import load_map
     from cleanbot.mission.cleaning import (
         CleaningHead,
@@ -186,9 +186,9 @@ def _clean(zone, room, all_rooms, order, rooms_file, world, map_, edge, seed, ou
             raise ConfigError("give either --zone or --room/--all, not both")
         _clean_rooms(world, map_, rooms_file, room, all_rooms, order, seed, out, summary)
         return
+    from cleanbot.core.atomic import atomic_write_text
     from cleanbot.coverage.planner import CoverageParams, plan_coverage
     from cleanbot.coverage.tracker import CoverageTracker
-    from cleanbot.io.atomic import atomic_write_text
     from cleanbot.mission.coverage_execution import coverage_navigator, execute_plan
     from cleanbot.sim.simulator import Simulator
     from cleanbot.viz.coverage import save_coverage_picture
@@ -234,8 +234,8 @@ def register(app: typer.Typer) -> None:
         summary: Path | None = typer.Option(None, "--json", help="JSON summary to write."),
     ) -> None:
         """Plan a zig-zag coverage route for a zone and draw it (no driving)."""
+        from cleanbot.core.atomic import atomic_write_text
         from cleanbot.coverage.planner import CoverageParams, plan_coverage
-        from cleanbot.io.atomic import atomic_write_text
         from cleanbot.viz.coverage import save_coverage_picture
 
         w, grid, z, keep, robot = _setup(world, map_, zone, room, seed)

@@ -92,9 +92,9 @@ def register(app: typer.Typer) -> None:
         progress: bool = typer.Option(True, help="Show a progress bar."),
     ) -> None:
         """Explore a world in the simulator until no reachable frontier is left."""
+        from cleanbot.core.atomic import atomic_write_text
         from cleanbot.core.errors import ConfigError
         from cleanbot.core.warmup import background_warmup
-        from cleanbot.io.atomic import atomic_write_text
         from cleanbot.io.ros_map import save_map
         from cleanbot.sim.world import load_world
         from cleanbot.viz.exploration import save_exploration_picture

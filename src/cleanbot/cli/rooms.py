@@ -142,7 +142,7 @@ def register(app: typer.Typer) -> None:
         if w is not None:
             room_map = name_from_world(room_map, w)
         if labels is not None:
-            from cleanbot.io.atomic import atomic_write_bytes
+            from cleanbot.core.atomic import atomic_write_bytes
 
             atomic_write_bytes(labels, encode_label_image(room_map.labels))
             typer.echo(f"wrote {labels}")

@@ -53,7 +53,8 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
-__all__ = ["Kernel", "load_manifest", "parse_signature", "resolve", "warm", "background_warmup"]
+__all__ = ["Kernel", "load_manifest", "main_compile_time", "warmup_order", "parse_signature",
+           "resolve", "warm", "background_warmup"]
 
 _stop = {"requested": False}
 

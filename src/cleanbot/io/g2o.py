@@ -191,7 +191,7 @@ def write_g2o(graph: PoseGraph, path: str | os.PathLike[str]) -> None:
         numbers = " ".join(repr(float(v)) for v in (*z, *upper))
         lines.append(f"EDGE_SE2 {e.i} {e.j} {numbers}\n")
 
-    from cleanbot.io.atomic import atomic_open
+    from cleanbot.core.atomic import atomic_open
 
     data = "".join(lines).encode("utf-8")
     with atomic_open(path, "wb") as raw:

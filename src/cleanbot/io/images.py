@@ -237,7 +237,7 @@ def write_bytes_atomic(path: str | os.PathLike[str], data: bytes) -> None:
     MapError
         The file cannot be written.
     """
-    from cleanbot.io.atomic import atomic_write_bytes
+    from cleanbot.core.atomic import atomic_write_bytes
 
     p = Path(path)
     if not p.parent.is_dir():

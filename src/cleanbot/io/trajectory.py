@@ -31,7 +31,7 @@ def format_tum(trajectory: np.ndarray) -> str:
 
 def save_trajectory(trajectory: np.ndarray, path: str | os.PathLike) -> Path:
     """Write :func:`format_tum` of ``trajectory`` to ``path`` atomically."""
-    from cleanbot.io.atomic import atomic_write_text
+    from cleanbot.core.atomic import atomic_write_text
 
     p = Path(path)
     atomic_write_text(p, format_tum(trajectory))

@@ -256,7 +256,7 @@ class MissionExecutive:
         return ex
 
     def _save_state(self) -> None:
-        from cleanbot.io.atomic import atomic_write_text
+        from cleanbot.core.atomic import atomic_write_text
 
         s = self.state
         if self.sim is not None:
@@ -280,7 +280,7 @@ class MissionExecutive:
         atomic_write_text(self.out / "mission.json", s.to_json())
 
     def _save_array(self, name: str, data: np.ndarray) -> None:
-        from cleanbot.io.atomic import atomic_write_bytes
+        from cleanbot.core.atomic import atomic_write_bytes
 
         buf = io.BytesIO()
         np.save(buf, data)
@@ -662,7 +662,7 @@ class MissionExecutive:
         s.compile_s = self._compile_before + compile_seconds() - self._compile0
 
     def _write_outputs(self) -> None:
-        from cleanbot.io.atomic import atomic_write_text
+        from cleanbot.core.atomic import atomic_write_text
 
         self._clock()
         rep = self.report()

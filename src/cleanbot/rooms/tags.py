@@ -533,7 +533,7 @@ class RoomMap:
         it, both atomically (label image first)."""
         import yaml
 
-        from cleanbot.io.atomic import atomic_write_bytes, atomic_write_text
+        from cleanbot.core.atomic import atomic_write_bytes, atomic_write_text
 
         p = Path(path)
         if p.suffix.lower() not in (".yaml", ".yml"):

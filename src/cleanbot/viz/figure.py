@@ -20,7 +20,7 @@ def new_figure(width_in: float = 8.0, height_in: float = 7.0):
 
 def save_figure(fig, out: str | os.PathLike) -> Path:
     """Write ``fig`` to ``out`` (format from the suffix) atomically."""
-    from cleanbot.io.atomic import atomic_open
+    from cleanbot.core.atomic import atomic_open
 
     out = Path(out)
     fmt = out.suffix.lstrip(".").lower() or "png"

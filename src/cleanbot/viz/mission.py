@@ -29,7 +29,7 @@ def save_animation(out: str | os.PathLike, grid, path: np.ndarray, frames, *, sc
     ``frames`` holds ``(time, n)`` pairs: at that time the robot had driven ``path[:n]``."""
     from PIL import Image, ImageDraw
 
-    from cleanbot.io.atomic import atomic_open
+    from cleanbot.core.atomic import atomic_open
 
     if grid is None or len(path) < 2 or not frames:
         return None
